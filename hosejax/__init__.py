@@ -1,0 +1,14 @@
+"""hosejax: JAX-accelerated parameter sweeps for flexible tubes conveying fluid.
+
+Importing hosejax turns on float64 in JAX (`jax_enable_x64`): all physics runs in double precision.
+"""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+from hosejax.params import THESIS_DEFAULTS, ParameterError, Tube3Params  # noqa: E402
+
+__version__ = "0.1.0"
+
+__all__ = ["THESIS_DEFAULTS", "ParameterError", "Tube3Params", "__version__"]

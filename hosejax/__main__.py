@@ -1,0 +1,5 @@
+import sys
+
+from hosejax.cli import main
+
+sys.exit(main())

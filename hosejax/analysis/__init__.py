@@ -1,0 +1,1 @@
+"""Analysis kernels: closed-form roots, autodiff linear stability, bifurcation events."""

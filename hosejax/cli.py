@@ -1,0 +1,261 @@
+"""The `hosejax` command line: argument parsing, output formatting and error messages only.
+
+Every user error (unknown flag, a value that is not a number, an out-of-range parameter, a bad scan
+range) ends with one line on stderr that says what to fix and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from hosejax.params import PARAMETER_INFO, PARAMETER_NAMES, THESIS_DEFAULTS, ParameterError
+
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """A mistake in what the user asked for; reported as one line with exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (argparse's own print the whole usage block)."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
+def _count(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+
+
+def _add_parameter_flags(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("model parameters (thesis defaults (3.49), u0 = 0.5)")
+    for name in PARAMETER_NAMES:
+        description, unit, valid, _, _ = PARAMETER_INFO[name]
+        group.add_argument(
+            f"--{name}",
+            type=_number,
+            default=None,
+            metavar="V",
+            help=f"{description} [{unit}], {valid} (default {THESIS_DEFAULTS[name]:g})",
+        )
+
+
+def _params_from_args(args, exclude: str | None = None):
+    from hosejax.params import Tube3Params
+
+    values = {n: getattr(args, n) for n in PARAMETER_NAMES if getattr(args, n) is not None}
+    if exclude is not None and exclude in values:
+        raise UsageError(
+            f"--{exclude} is the scanned axis; give its range with --from/--to, not --{exclude}"
+        )
+    return Tube3Params(**values)
+
+
+def _json_number(v):
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _fmt(v, width=14) -> str:
+    v = float(v)
+    text = f"{v:.10g}" if math.isfinite(v) else "nan"
+    return text.rjust(width)
+
+
+def _fmt_root(re, im) -> str:
+    if not (math.isfinite(re) and math.isfinite(im)):
+        return "inf (singular)".rjust(30)
+    if im == 0:
+        return f"{re:.8g}".rjust(30)
+    sign = "+" if im >= 0 else "-"
+    return f"{re:.8g} {sign} {abs(im):.8g}i".rjust(30)
+
+
+# ---- point ------------------------------------------------------------------------------------
+
+
+def _point_result(p) -> dict:
+    import jax
+    import numpy as np
+
+    from hosejax.analysis.stability import classify
+    from hosejax.models import tube3
+
+    an = jax.tree.map(np.asarray, jax.jit(tube3.analyze)(p))
+    rows = []
+    for b in range(tube3.N_BRANCHES):
+        if an.stable[b] < 0:
+            continue
+        roots = an.eig_re[b] + 1j * an.eig_im[b]
+        rows.append(
+            {
+                "x": float(an.x[b]),
+                "branch": b,
+                "stable": bool(an.stable[b] == 1),
+                "type": classify(roots),
+                "eigenvalues": [
+                    [_json_number(an.eig_re[b, m]), _json_number(an.eig_im[b, m])]
+                    for m in range(tube3.N_MODES)
+                ],
+            }
+        )
+    rows.sort(key=lambda r: (r["x"], r["branch"]))
+    return {"model": "tube3", "params": p.to_dict(), "equilibria": rows}
+
+
+def _params_line(params: dict, skip: str | None = None) -> str:
+    return " ".join(f"{k}={v:g}" for k, v in params.items() if k != skip)
+
+
+def _cmd_point(args) -> int:
+    p = _params_from_args(args)
+    result = _point_result(p)
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print("3-point stretching tube, eq. (3.38): equilibria and linear stability (3.50)")
+    print(f"parameters: {_params_line(result['params'])}")
+    print(f"{'x_eq':>14}  {'branch':>6}  {'stable':>6}  {'type':<15}{'r1':>30}{'r2':>30}")
+    for row in result["equilibria"]:
+        (r1, i1), (r2, i2) = (
+            (float("nan") if v is None else v for v in pair) for pair in row["eigenvalues"]
+        )
+        print(
+            f"{_fmt(row['x'])}  {row['branch']:>6}  {'yes' if row['stable'] else 'no':>6}  "
+            f"{row['type']:<15}{_fmt_root(r1, i1)}{_fmt_root(r2, i2)}"
+        )
+    return 0
+
+
+# ---- scan -------------------------------------------------------------------------------------
+
+
+def _cmd_scan(args) -> int:
+    from hosejax.analysis.events import scan
+
+    if args.axis not in PARAMETER_NAMES:
+        raise UsageError(
+            f"--axis {args.axis!r} is not a parameter; choose one of {', '.join(PARAMETER_NAMES)}"
+        )
+    if not args.start < args.stop:
+        raise UsageError(
+            f"--from must be less than --to (got --from {args.start} --to {args.stop})"
+        )
+    if args.num < 2:
+        raise UsageError(f"--num must be at least 2 (got {args.num})")
+    p = _params_from_args(args, exclude=args.axis)
+    events = scan(p, args.axis, args.start, args.stop, args.num)
+    params = {k: v for k, v in p.to_dict().items() if k != args.axis}
+    if args.json:
+        result = {
+            "model": "tube3",
+            "axis": args.axis,
+            "range": {"from": args.start, "to": args.stop, "num": args.num},
+            "params": params,
+            "events": [e.to_json() for e in events],
+        }
+        print(json.dumps(result))
+        return 0
+    print(
+        f"3-point stretching tube, eq. (3.38): bifurcation events along {args.axis} "
+        f"in [{args.start:g}, {args.stop:g}] ({args.num} samples, refined by bisection)"
+    )
+    print(f"other parameters: {_params_line(params)}")
+    if not events:
+        print("no folds or stability changes in this range")
+        return 0
+    print(f"{args.axis:>16}  {'type':<17} {'kind':<12} {'branch':>7} {'x':>14}  stable after")
+    for e in events:
+        branch = "-".join(map(str, e.branch)) if isinstance(e.branch, tuple) else str(e.branch)
+        after = "" if e.stable_after is None else ("yes" if e.stable_after else "no")
+        print(f"{e.value:>16.10g}  {e.type:<17} {e.kind:<12} {branch:>7} {_fmt(e.x)}  {after}")
+    return 0
+
+
+# ---- entry point ------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from hosejax import __version__
+
+    parser = _Parser(
+        prog="hosejax",
+        description="JAX-accelerated analysis of flexible tubes conveying fluid "
+        "(the garden-hose instability). All physics runs in float64.",
+    )
+    parser.add_argument("--version", action="version", version=f"hosejax {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    point = sub.add_parser(
+        "point",
+        help="equilibria and their stability at one parameter point",
+        description="Every real equilibrium of the 3-point tube (3.38) at one parameter point, with "
+        "its two characteristic roots (3.50) and stability. Equilibria are sorted by x.",
+    )
+    _add_parameter_flags(point)
+    point.add_argument(
+        "--json", action="store_true", help="print one JSON object instead of a table"
+    )
+    point.set_defaults(func=_cmd_point)
+
+    scan = sub.add_parser(
+        "scan",
+        help="bifurcation events (folds, stability changes) along one parameter axis",
+        description="Saddle-node folds of the steady-state cubic (3.45) and every change of stability "
+        "of any branch along one parameter axis, the other parameters fixed; each refined to "
+        "float64 precision by bisection.",
+    )
+    scan.add_argument("--axis", required=True, metavar="NAME", help="the parameter to vary")
+    scan.add_argument(
+        "--from", dest="start", type=_number, required=True, metavar="A", help="start of the range"
+    )
+    scan.add_argument(
+        "--to", dest="stop", type=_number, required=True, metavar="B", help="end of the range (> A)"
+    )
+    scan.add_argument(
+        "--num",
+        type=_count,
+        default=2001,
+        metavar="N",
+        help="samples along the axis (default 2001)",
+    )
+    _add_parameter_flags(scan)
+    scan.add_argument(
+        "--json", action="store_true", help="print one JSON object instead of a table"
+    )
+    scan.set_defaults(func=_cmd_scan)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help(sys.stderr)
+            return EXIT_USAGE
+        return args.func(args)
+    except (UsageError, ParameterError) as err:
+        print(f"hosejax: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("hosejax: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Tube models: pure, jittable functions of a state and a parameter pytree (no I/O)."""

@@ -119,6 +119,15 @@ def check_parameter(name: str, value) -> None:
         raise ParameterError(f"{_describe(name)}; got {float(flat[first]):g}{where}")
 
 
+def _check_names(names) -> None:
+    unknown = sorted(set(names) - set(PARAMETER_NAMES))
+    if unknown:
+        raise ParameterError(
+            f"unknown parameter(s) {', '.join(map(repr, unknown))}; "
+            f"the parameters are: {', '.join(PARAMETER_NAMES)}"
+        )
+
+
 def _field(name: str):
     return eqx.field(default=THESIS_DEFAULTS[name], converter=_as_float64)
 
@@ -152,22 +161,12 @@ class Tube3Params(eqx.Module):
     @classmethod
     def from_dict(cls, values: dict) -> Tube3Params:
         """Build from a mapping; unknown names raise `ParameterError` listing the valid ones."""
-        unknown = sorted(set(values) - set(PARAMETER_NAMES))
-        if unknown:
-            raise ParameterError(
-                f"unknown parameter(s) {', '.join(map(repr, unknown))}; "
-                f"the parameters are: {', '.join(PARAMETER_NAMES)}"
-            )
+        _check_names(values)
         return cls(**values)
 
     def replace(self, **changes) -> Tube3Params:
         """A copy with some fields changed (validated like the constructor)."""
-        unknown = sorted(set(changes) - set(PARAMETER_NAMES))
-        if unknown:
-            raise ParameterError(
-                f"unknown parameter(s) {', '.join(map(repr, unknown))}; "
-                f"the parameters are: {', '.join(PARAMETER_NAMES)}"
-            )
+        _check_names(changes)
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, float]:

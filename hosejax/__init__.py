@@ -1,11 +1,17 @@
 """hosejax: JAX-accelerated parameter sweeps for flexible tubes conveying fluid.
 
 Importing hosejax turns on float64 in JAX (`jax_enable_x64`): all physics runs in double precision.
+It also asks for one CPU device per core, so that batches can be sharded over all cores (see
+`hosejax.devices`); that only takes effect if hosejax is imported before JAX runs anything.
 """
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
+
+from hosejax.devices import configure_cpu_devices  # noqa: E402
+
+configure_cpu_devices()
 
 from hosejax.params import THESIS_DEFAULTS, ParameterError, Tube3Params  # noqa: E402
 

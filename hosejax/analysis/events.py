@@ -35,7 +35,7 @@ from hosejax.analysis.stability import characteristic_coefficients
 from hosejax.models import tube3
 from hosejax.params import PARAMETER_NAMES, ParameterError, Tube3Params
 
-__all__ = ["Event", "scan", "COEFF_KINDS"]
+__all__ = ["Event", "scan", "COEFF_KINDS", "refine_fold", "fold_sign_change", "cubic_is_regular"]
 
 #: which characteristic coefficient's zero gives which kind of stability change
 COEFF_KINDS = ("singular", "hopf", "real")  # c2, c1, c0
@@ -110,19 +110,35 @@ def _bisect(g, lo, hi, state_lo, state_hi, track):
     return 0.5 * (lo + hi)
 
 
-@partial(jax.jit, static_argnames="axis")
-def _refine_folds(p, axis, lo, hi):
+def fold_sign_change(disc_a, disc_b, ok_a, ok_b):
+    """Whether a fold lies between two samples: the discriminant's sign differs (zero counts as
+    negative) and the cubic is non-degenerate (a3 != 0, finite discriminant) at both. Works on numpy
+    and JAX arrays alike."""
+    return ((disc_a > 0) != (disc_b > 0)) & ok_a & ok_b
+
+
+def cubic_is_regular(coeffs, disc):
+    """Samples where the fold test applies: a3 != 0 and a finite discriminant."""
+    return (coeffs[..., 0] != 0) & (abs(disc) < float("inf"))
+
+
+def refine_fold(p: Tube3Params, axis: str, lo, hi):
+    """The fold between `lo` and `hi` on `axis` (a sign change of the discriminant of (3.45)), refined
+    by bisection to float64 precision; returns (value, double root). Pure: jit and vmap it."""
+
     def discriminant(v, _):
         return polynomial.cubic_discriminant(tube3.cubic_coefficients(_at(p, axis, v)))
 
     def no_tracking(v, state):
         return state
 
-    def one(lo, hi):
-        v = _bisect(discriminant, lo, hi, 0.0, 0.0, no_tracking)
-        return v, polynomial.cubic_double_root(tube3.cubic_coefficients(_at(p, axis, v)))
+    v = _bisect(discriminant, lo, hi, 0.0, 0.0, no_tracking)
+    return v, polynomial.cubic_double_root(tube3.cubic_coefficients(_at(p, axis, v)))
 
-    return jax.vmap(one)(lo, hi)
+
+@partial(jax.jit, static_argnames="axis")
+def _refine_folds(p, axis, lo, hi):
+    return jax.vmap(lambda a, b: refine_fold(p, axis, a, b))(lo, hi)
 
 
 def _nearest_real_root(p, axis, v, guess, is_zero_branch):
@@ -191,9 +207,9 @@ def scan(p: Tube3Params, axis: str, start: float, stop: float, num: int = 2001) 
     events: list[Event] = []
 
     # ---- folds: sign changes of the discriminant between non-degenerate samples -----------------
-    nondeg = (coeffs[:, 0] != 0) & np.isfinite(disc)
+    nondeg = cubic_is_regular(coeffs, disc)
     pos = disc > 0
-    fold_k = np.flatnonzero((pos[:-1] != pos[1:]) & nondeg[:-1] & nondeg[1:])
+    fold_k = np.flatnonzero(fold_sign_change(disc[:-1], disc[1:], nondeg[:-1], nondeg[1:]))
     fold_at = set(fold_k.tolist())
     if fold_k.size:
         v_f, x_d = map(

@@ -1,19 +1,23 @@
-r"""Closed-form roots of quadratics and cubics, jittable and vmappable, in float64.
+r"""Closed-form roots of quadratics and cubics, jittable and vmappable, in float64 real arithmetic.
 
 The steady states of the 3-point tube are the roots of the cubic (3.45) and its characteristic equation
-(3.50) is a quadratic. Both are solved here in closed form (no iteration count that depends on the data,
-so they vectorize), with the two standard safeguards:
+(3.50) is a quadratic. Both are solved here in closed form (no data-dependent iteration counts, so they
+vectorize), in real arithmetic only (complex128 and sorting are several times slower on the CPU), with
+the standard safeguards:
 
 * quadratics use the cancellation-free form $q = -\tfrac12(b + \operatorname{sgn}(b)\sqrt{b^2-4ac})$,
   $r_1 = q/a$, $r_2 = c/q$;
-* cubics are depressed and solved by the trigonometric form (three real roots) or Cardano's formula (one
-  real root), then every root is polished by two Newton steps on the original polynomial, each kept only
-  if it lowers $|p|$. Away from multiple roots this gives roots to about 1e-15 relative; near a double
-  root at distance $\delta$ in the parameter, any method in float64 (this one and `numpy.roots`) keeps
-  only about half the digits, $\sim\sqrt{\varepsilon / \delta}$ relative.
+* cubics are made monic and depressed, then solved by the trigonometric form (three real roots) or
+  Cardano's formula with the cancellation-free choice of cube root (one real root). Every real root is
+  polished by two Newton steps on the monic polynomial, each kept only if it lowers $|p|$; a complex
+  pair comes from the polished real root $r$ by Vieta: sum $-b - r$, product $-d/r$.
 
-Root *kinds* are reported as small integer codes so that batched code never raises:
-`REAL` (0), `COMPLEX` (1), `ABSENT` (2, a root lost because the leading coefficient vanishes).
+Away from multiple roots this gives roots to about 1e-15 relative. Near a double root at relative
+distance $\delta$ in a parameter, the roots themselves are ill-conditioned: any float64 method (this one
+and `numpy.roots` alike) is good to about $0.2\,\varepsilon/\sqrt\delta$ relative (README).
+
+Root *kinds* are small integer codes so that batched code never raises: `REAL` (0), `COMPLEX` (1),
+`ABSENT` (2, a root lost because the leading coefficient vanishes).
 """
 
 from __future__ import annotations
@@ -31,7 +35,10 @@ __all__ = [
     "COMPLEX",
     "ABSENT",
     "quadratic_roots",
+    "quadratic_roots_real",
+    "quadratic_roots_unstacked",
     "cubic_roots",
+    "cubic_roots_unstacked",
     "cubic_discriminant",
     "cubic_double_root",
     "polyval3",
@@ -43,13 +50,8 @@ def _sign_nonneg(v):
     return jnp.where(v >= 0, 1.0, -1.0)
 
 
-def quadratic_roots(a, b, c):
-    r"""Roots of $a r^2 + b r + c = 0$ as complex128 of shape (2,), ordered by descending real part.
-
-    A complex pair puts the positive imaginary part first. When $a = 0$ the root lost to infinity is
-    NaN (its sign depends on the side from which $a \to 0$) and is put last; when $a = b = 0$ both are
-    NaN.
-    """
+def quadratic_roots_unstacked(a, b, c):
+    """(re1, im1, re2, im2) of a r^2 + b r + c = 0; see `quadratic_roots_real`."""
     a, b, c = (jnp.asarray(v, jnp.float64) for v in (a, b, c))
     disc = b * b - 4.0 * a * c
     real_case = disc >= 0
@@ -62,11 +64,31 @@ def quadratic_roots(a, b, c):
     hi = jnp.where(jnp.isnan(r_a), r_b, jnp.where(jnp.isnan(r_b), r_a, jnp.maximum(r_a, r_b)))
     lo = jnp.where(jnp.isnan(r_a) | jnp.isnan(r_b), jnp.nan, jnp.minimum(r_a, r_b))
     # complex pair (disc < 0 implies a != 0)
-    re = -b / (2.0 * safe_a)
-    im = jnp.sqrt(jnp.where(real_case, 0.0, -disc)) / (2.0 * jnp.abs(safe_a))
-    r1 = jnp.where(real_case, hi + 0j, re + 1j * im)
-    r2 = jnp.where(real_case, lo + 0j, re - 1j * im)
-    return jnp.stack([r1, r2])
+    pair_re = -b / (2.0 * safe_a)
+    pair_im = jnp.sqrt(jnp.where(real_case, 0.0, -disc)) / (2.0 * jnp.abs(safe_a))
+    return (
+        jnp.where(real_case, hi, pair_re),
+        jnp.where(real_case, 0.0, pair_im),
+        jnp.where(real_case, lo, pair_re),
+        jnp.where(real_case, 0.0, -pair_im),
+    )
+
+
+def quadratic_roots_real(a, b, c):
+    r"""Roots of $a r^2 + b r + c = 0$ as (re (2,), im (2,)), by descending real part.
+
+    A complex pair puts the positive imaginary part first. When $a = 0$ the root lost to infinity is
+    NaN (its sign depends on the side from which $a \to 0$) and is put last; when $a = b = 0$ both are
+    NaN.
+    """
+    re1, im1, re2, im2 = quadratic_roots_unstacked(a, b, c)
+    return jnp.stack([re1, re2]), jnp.stack([im1, im2])
+
+
+def quadratic_roots(a, b, c):
+    r"""Roots of $a r^2 + b r + c = 0$ as complex128 of shape (2,); see `quadratic_roots_real`."""
+    re, im = quadratic_roots_real(a, b, c)
+    return re + 1j * im
 
 
 def polyval3(coeffs, x):
@@ -91,115 +113,146 @@ def cubic_double_root(coeffs):
     return (9 * a * d - b * c) / (2 * (b * b - 3 * a * c))
 
 
-def _newton_polish(coeffs, z, iterations=2):
-    a3, a2, a1, a0 = coeffs
-    for _ in range(iterations):  # unrolled: a handful of steps, cheap to trace and to run eagerly
-        pz = ((a3 * z + a2) * z + a1) * z + a0
-        dpz = (3 * a3 * z + 2 * a2) * z + a1
-        ok = dpz != 0
-        z_new = z - pz / jnp.where(ok, dpz, 1.0)
-        p_new = ((a3 * z_new + a2) * z_new + a1) * z_new + a0
-        better = ok & (jnp.abs(p_new) <= jnp.abs(pz)) & jnp.isfinite(z_new)
-        z = jnp.where(better, z_new, z)
-    return z
+def _newton_polish(b, c, d, xs, iterations=2):
+    """Newton steps on the monic x^3 + b x^2 + c x + d for each x in `xs`, each step kept only if it
+    lowers |p|."""
+    for _ in range(iterations):  # unrolled: cheap to trace, and fast eagerly
+        new = []
+        for x in xs:
+            px = ((x + b) * x + c) * x + d
+            dpx = (3.0 * x + 2.0 * b) * x + c
+            ok = dpx != 0
+            x_new = x - px / jnp.where(ok, dpx, 1.0)
+            p_new = ((x_new + b) * x_new + c) * x_new + d
+            new.append(jnp.where(ok & (jnp.abs(p_new) <= jnp.abs(px)), x_new, x))
+        xs = new
+    return xs
 
 
-def _cubic_roots_nondegenerate(a3, a2, a1, a0):
-    """Roots of a cubic with a3 != 0 (a3 must be nonzero where this result is used)."""
+def _sort3_desc(x0, x1, x2):
+    """Sorting network for three values, largest first."""
+    x0, x1 = jnp.maximum(x0, x1), jnp.minimum(x0, x1)
+    x1, x2 = jnp.maximum(x1, x2), jnp.minimum(x1, x2)
+    x0, x1 = jnp.maximum(x0, x1), jnp.minimum(x0, x1)
+    return x0, x1, x2
+
+
+def _cubic_nondegenerate(a3, a2, a1, a0):
+    """Sorted roots of a cubic with a3 != 0 (only used where a3 != 0), as scalars.
+
+    Returns ((re0, re1, re2), (im0, im1, im2), three_real). Everything stays scalar per point: under
+    `vmap` small stacked vectors cost layout shuffles that are several times slower on the CPU than the
+    arithmetic itself.
+    """
     a3s = jnp.where(a3 == 0, 1.0, a3)
     b, c, d = a2 / a3s, a1 / a3s, a0 / a3s
     shift = b / 3.0
     p = c - b * b / 3.0
     q = 2.0 * b**3 / 27.0 - b * c / 3.0 + d
-    three_real = (4.0 * p**3 + 27.0 * q * q) <= 0  # monic discriminant -(4p^3+27q^2) >= 0
+    three_real = (4.0 * p**3 + 27.0 * q * q) <= 0  # monic discriminant -(4p^3 + 27q^2) >= 0
 
-    # three real roots: trigonometric form (needs p < 0; p = 0 here means a triple root at -shift)
+    # three real roots: trigonometric form (p < 0; p = 0 here is a triple root at -shift)
     p_neg = jnp.where(p < 0, p, -1.0)
     m = 2.0 * jnp.sqrt(-p_neg / 3.0)
-    arg = jnp.clip(3.0 * q / (p_neg * m), -1.0, 1.0)
-    theta = jnp.arccos(arg) / 3.0
-    k = jnp.arange(3.0)
-    t_trig = m * jnp.cos(theta - 2.0 * jnp.pi * k / 3.0)
-    t_trig = jnp.where(p < 0, t_trig, jnp.zeros(3))
+    theta = jnp.arccos(jnp.clip(3.0 * q / (p_neg * m), -1.0, 1.0)) / 3.0
+    tri = [
+        jnp.where(p < 0, m * jnp.cos(theta - 2.0 * jnp.pi * k / 3.0), 0.0) - shift for k in range(3)
+    ]
+    r0, r1, r2 = _sort3_desc(*_newton_polish(b, c, d, tri))
 
     # one real root: Cardano with the cancellation-free choice of cube root
     half_q = 0.5 * q
     rad = jnp.sqrt(jnp.maximum(half_q * half_q + p**3 / 27.0, 0.0))
     big = -_sign_nonneg(half_q) * jnp.cbrt(jnp.abs(half_q) + rad)
     small = jnp.where(big == 0, 0.0, -p / (3.0 * jnp.where(big == 0, 1.0, big)))
-    t_real = big + small
-    pair_re = -0.5 * t_real
-    pair_im = 0.5 * jnp.sqrt(3.0) * jnp.abs(big - small)
-    t_card = jnp.stack([t_real + 0j, pair_re + 1j * pair_im, pair_re - 1j * pair_im])
+    (real,) = _newton_polish(b, c, d, [big + small - shift])
+    # the pair from Vieta on the polished real root: sum -b - r, product -d / r (or c + r(b + r))
+    pair_re = 0.5 * (-b - real)
+    pair_prod = jnp.where(real != 0, -d / jnp.where(real != 0, real, 1.0), c + real * (b + real))
+    pair_im = jnp.sqrt(jnp.maximum(pair_prod - pair_re * pair_re, 0.0))
+    first = real >= pair_re  # the real root has the largest real part
+    re = (
+        jnp.where(three_real, r0, jnp.where(first, real, pair_re)),
+        jnp.where(three_real, r1, pair_re),
+        jnp.where(three_real, r2, jnp.where(first, pair_re, real)),
+    )
+    im = (
+        jnp.where(three_real, 0.0, jnp.where(first, 0.0, pair_im)),
+        jnp.where(three_real, 0.0, jnp.where(first, pair_im, -pair_im)),
+        jnp.where(three_real, 0.0, jnp.where(first, -pair_im, 0.0)),
+    )
+    return re, im, three_real
 
-    t = jnp.where(three_real, t_trig + 0j, t_card)
-    z = t - shift
-    z = _newton_polish((a3s, a2, a1, a0), z)
-    kinds = jnp.where(three_real, jnp.full(3, REAL), jnp.array([REAL, COMPLEX, COMPLEX]))
-    # a complex pair that polishing (or rounding) left with zero imaginary part is a double real root
-    kinds = jnp.where(jnp.imag(z) == 0, REAL, kinds)
-    return z, kinds
 
-
-def _cubic_roots_primal(coeffs):
-    a3, a2, a1, a0 = (jnp.asarray(v, jnp.float64) for v in coeffs)
-    z3, k3 = _cubic_roots_nondegenerate(a3, a2, a1, a0)
-
-    # degree 2 (a3 == 0): quadratic plus one absent root
-    z2 = quadratic_roots(a2, a1, a0)
-    z2 = jnp.concatenate([z2, jnp.array([jnp.nan + 0j])])
-    k2 = jnp.where(jnp.imag(z2) == 0, REAL, COMPLEX)
-    k2 = k2.at[2].set(ABSENT)
-    # degree 1 (a3 == a2 == 0): one root; degree 0: none
-    lin = jnp.where(a1 == 0, jnp.nan, -a0 / jnp.where(a1 == 0, 1.0, a1))
-    z1 = jnp.array([lin + 0j, jnp.nan + 0j, jnp.nan + 0j])
-    k1 = jnp.array([REAL, ABSENT, ABSENT])
-    k1 = jnp.where(jnp.isnan(jnp.real(z1)), ABSENT, k1)
-
-    deg3 = a3 != 0
-    deg2 = (~deg3) & (a2 != 0)
-    z = jnp.where(deg3, z3, jnp.where(deg2, z2, z1))
-    kind = jnp.where(deg3, k3, jnp.where(deg2, k2, k1))
-    kind = jnp.where(jnp.isnan(jnp.real(z)), ABSENT, kind)
-
-    re = jnp.real(z)
-    im = jnp.where(kind == REAL, 0.0, jnp.imag(z))
-    im = jnp.where(kind == ABSENT, jnp.nan, im)
-    # sort: present roots first by descending real part, then descending imaginary part
-    absent = (kind == ABSENT).astype(jnp.float64)
-    order = jnp.lexsort((-jnp.nan_to_num(im), -jnp.nan_to_num(re), absent))
-    return re[order], im[order], kind[order]
+def _kind(im):
+    return jnp.where(im == 0, jnp.int8(REAL), jnp.int8(COMPLEX))
 
 
 @jax.custom_jvp
+def cubic_roots_unstacked(a3, a2, a1, a0):
+    r"""The roots of $a_3x^3 + a_2x^2 + a_1x + a_0$ as scalars: ((re0, re1, re2), (im0, im1, im2),
+    (kind0, kind1, kind2)), by descending real part; see `cubic_roots`. This is the fast form for
+    batched kernels (no small stacked vectors); `cubic_roots` stacks it."""
+    a3, a2, a1, a0 = (jnp.asarray(v, jnp.float64) for v in (a3, a2, a1, a0))
+    re3, im3, _ = _cubic_nondegenerate(a3, a2, a1, a0)
+    k3 = tuple(_kind(i) for i in im3)
+
+    # degree 2 (a3 == 0): the quadratic's roots, then one absent root
+    q_re0, q_im0, q_re1, q_im1 = quadratic_roots_unstacked(a2, a1, a0)
+    # degree 1 (a3 == a2 == 0): one root; degree 0: none
+    lin = jnp.where(a1 == 0, jnp.nan, -a0 / jnp.where(a1 == 0, 1.0, a1))
+
+    deg3 = a3 != 0
+    deg2 = (~deg3) & (a2 != 0)
+    nan = jnp.full_like(a3, jnp.nan)
+    re = (
+        jnp.where(deg3, re3[0], jnp.where(deg2, q_re0, lin)),
+        jnp.where(deg3, re3[1], jnp.where(deg2, q_re1, nan)),
+        jnp.where(deg3, re3[2], nan),
+    )
+    im = (
+        jnp.where(deg3, im3[0], jnp.where(deg2, q_im0, 0.0)),
+        jnp.where(deg3, im3[1], jnp.where(deg2, q_im1, nan)),
+        jnp.where(deg3, im3[2], nan),
+    )
+    kind = tuple(
+        jnp.where(jnp.isnan(r), jnp.int8(ABSENT), jnp.where(deg3, k, _kind(i)))
+        for r, i, k in zip(re, im, k3, strict=True)
+    )
+    im = tuple(jnp.where(k == ABSENT, jnp.nan, i) for i, k in zip(im, kind, strict=True))
+    return re, im, kind
+
+
+@cubic_roots_unstacked.defjvp
+def _cubic_roots_jvp(primals, tangents):
+    # implicit function theorem: dz = -(da3 z^3 + da2 z^2 + da1 z + da0) / p'(z)
+    a3, a2, a1, _ = (jnp.asarray(v, jnp.float64) for v in primals)
+    d3, d2, d1, d0 = (jnp.asarray(v, jnp.float64) for v in tangents)
+    re, im, kind = cubic_roots_unstacked(*primals)
+    d_re, d_im = [], []
+    for r, i, k in zip(re, im, kind, strict=True):
+        z = r + 1j * jnp.where(k == ABSENT, 0.0, i)
+        dp = (3 * a3 * z + 2 * a2) * z + a1
+        dz = -(((d3 * z + d2) * z + d1) * z + d0) / jnp.where(dp == 0, jnp.nan, dp)
+        d_re.append(jnp.where(k != ABSENT, jnp.real(dz), 0.0))
+        d_im.append(jnp.where(k == COMPLEX, jnp.imag(dz), 0.0))
+    d_kind = tuple(np.zeros(jnp.shape(k), dtype=jax.dtypes.float0) for k in kind)
+    return (re, im, kind), (tuple(d_re), tuple(d_im), d_kind)
+
+
 def cubic_roots(coeffs):
     r"""All roots of $a_3x^3 + a_2x^2 + a_1x + a_0$, ordered by descending real part.
 
     **Arguments:** `coeffs` — an array of shape (4,): $(a_3, a_2, a_1, a_0)$, float64.
 
     **Returns:** `(re, im, kind)`, each of shape (3,): real and imaginary parts, and the root kinds
-    `REAL`/`COMPLEX`/`ABSENT`. Ties in the real part (a complex pair) put the positive imaginary part
-    first. If $a_3 = 0$ the polynomial has lower degree and the missing roots are `ABSENT` (NaN), put
-    last. Complex roots come in conjugate pairs with exactly opposite imaginary parts.
+    (int8) `REAL`/`COMPLEX`/`ABSENT`. A complex pair (equal real parts) puts the positive imaginary part
+    first, and its imaginary parts are exactly opposite. If $a_3 = 0$ the polynomial has lower degree
+    and the missing roots are `ABSENT` (NaN), put last.
 
     Differentiable: the derivative of a simple root $z$ is given by the implicit function theorem,
     $dz = -\sum_k da_k z^k / p'(z)$ (never by differentiating the closed form), so `jax.grad` of an
     equilibrium with respect to the model parameters is exact; it is infinite at a double root (a fold).
     """
-    return _cubic_roots_primal(coeffs)
-
-
-@cubic_roots.defjvp
-def _cubic_roots_jvp(primals, tangents):
-    (coeffs,), (dcoeffs,) = primals, tangents
-    re, im, kind = cubic_roots(coeffs)
-    z = re + 1j * jnp.where(kind == ABSENT, 0.0, im)
-    a3, a2, a1, _ = (jnp.asarray(c, jnp.float64) for c in coeffs)
-    d3, d2, d1, d0 = (jnp.asarray(c, jnp.float64) for c in dcoeffs)
-    dp = (3 * a3 * z + 2 * a2) * z + a1
-    dz = -(((d3 * z + d2) * z + d1) * z + d0) / jnp.where(dp == 0, jnp.nan, dp)
-    present = kind != ABSENT
-    d_re = jnp.where(present, jnp.real(dz), 0.0)
-    d_im = jnp.where(kind == COMPLEX, jnp.imag(dz), 0.0)
-    d_kind = np.zeros(kind.shape, dtype=jax.dtypes.float0)
-    return (re, im, kind), (d_re, d_im, d_kind)
+    re, im, kind = cubic_roots_unstacked(*(coeffs[i] for i in range(4)))
+    return jnp.stack(re), jnp.stack(im), jnp.stack(kind)

@@ -25,6 +25,7 @@ from hosejax.analysis.polynomial import quadratic_roots
 
 __all__ = [
     "characteristic_coefficients",
+    "characteristic_coefficient_terms",
     "characteristic_roots",
     "is_stable",
     "jacobian_eigenvalues",
@@ -32,16 +33,21 @@ __all__ = [
 ]
 
 
+def characteristic_coefficient_terms(residual, x0, args):
+    """(c2, c1, c0) of (3.50) as a tuple of scalars: the gradient of `residual(x, xp, xpp, args)` at
+    (x0, 0, 0). The unstacked form is the fast one inside batched kernels."""
+    x0 = jnp.asarray(x0, jnp.float64)
+    zero = jnp.zeros_like(x0)
+    dx, dxp, dxpp = jax.grad(residual, argnums=(0, 1, 2))(x0, zero, zero, args)
+    return dxpp, dxp, dx
+
+
 def characteristic_coefficients(residual, x0, args):
     """The coefficients (c2, c1, c0) of (3.50): the gradient of `residual(x, xp, xpp, args)` at (x0, 0, 0).
 
     Returns an array of shape (3,) ordered as in $c_2 r^2 + c_1 r + c_0$.
     """
-    zero = jnp.zeros_like(jnp.asarray(x0, jnp.float64))
-    dx, dxp, dxpp = jax.grad(residual, argnums=(0, 1, 2))(
-        jnp.asarray(x0, jnp.float64), zero, zero, args
-    )
-    return jnp.stack([dxpp, dxp, dx])
+    return jnp.stack(characteristic_coefficient_terms(residual, x0, args))
 
 
 def characteristic_roots(coeffs):

@@ -33,7 +33,8 @@ import jax
 import jax.numpy as jnp
 
 from hosejax.analysis import polynomial
-from hosejax.analysis.stability import characteristic_coefficients, characteristic_roots
+from hosejax.analysis.stability import characteristic_coefficient_terms
+from hosejax.columns import stack_columns
 from hosejax.params import M0, V0, A, P, Tube3Params, Z, Z_tilde
 
 __all__ = [
@@ -46,11 +47,16 @@ __all__ = [
     "vector_field",
     "steady_state_residual",
     "cubic_coefficients",
+    "cubic_coefficient_terms",
     "discriminant",
     "Equilibria",
     "equilibria",
     "Analysis",
     "analyze",
+    "analyze_unstacked",
+    "analyze_batch",
+    "branch_stability",
+    "equilibria_unstacked",
 ]
 
 #: Branch 0 is x = 0; branches 1-3 are the roots of the cubic (3.45), by descending real part.
@@ -113,19 +119,22 @@ def steady_state_residual(x, p: Tube3Params):
     return residual(x, 0.0, 0.0, p)
 
 
-def cubic_coefficients(p: Tube3Params):
-    r"""Coefficients $(a_3, a_2, a_1, a_0)$ of the steady-state cubic (3.45), as an array of shape (4,)."""
+def cubic_coefficient_terms(p: Tube3Params):
+    r"""The coefficients $(a_3, a_2, a_1, a_0)$ of the steady-state cubic (3.45), as a tuple."""
     zt = Z_tilde(p)
     v0sq = V0(p) ** 2
     pp = P(p)
-    return jnp.stack(
-        [
-            zt * (0.75 * p.beta * Z(p) + 2.5),
-            6.0 * zt,
-            1.5 * (pp - v0sq + zt),
-            pp + zt - M0(p) - 3.0 * v0sq,
-        ]
+    return (
+        zt * (0.75 * p.beta * Z(p) + 2.5),
+        6.0 * zt,
+        1.5 * (pp - v0sq + zt),
+        pp + zt - M0(p) - 3.0 * v0sq,
     )
+
+
+def cubic_coefficients(p: Tube3Params):
+    r"""Coefficients $(a_3, a_2, a_1, a_0)$ of the steady-state cubic (3.45), as an array of shape (4,)."""
+    return jnp.stack(cubic_coefficient_terms(p))
 
 
 def discriminant(p: Tube3Params):
@@ -151,24 +160,27 @@ class Equilibria(NamedTuple):
         return self.kind == polynomial.REAL
 
 
+def equilibria_unstacked(p: Tube3Params):
+    """The four equilibria as tuples of scalars, (x, x_imag, kind), each a 4-tuple by branch."""
+    re, im, kind = polynomial.cubic_roots_unstacked(*cubic_coefficient_terms(p))
+    zero = jnp.zeros_like(re[0])
+    return (zero, *re), (zero, *im), (jnp.int8(polynomial.REAL), *kind)
+
+
 @jax.jit
 def equilibria(p: Tube3Params) -> Equilibria:
     """All four equilibria of (3.38): x = 0 and the three roots of the cubic (3.45)."""
-    re, im, kind = polynomial.cubic_roots(cubic_coefficients(p))
-    zero = jnp.zeros(1)
-    return Equilibria(
-        x=jnp.concatenate([zero, re]),
-        x_imag=jnp.concatenate([zero, im]),
-        kind=jnp.concatenate([jnp.array([polynomial.REAL]), kind]),
-    )
+    # the barrier stores the scalars before stacking; otherwise XLA recomputes them per element
+    x, x_imag, kind = jax.lax.optimization_barrier(equilibria_unstacked(p))
+    return Equilibria(jnp.stack(x), jnp.stack(x_imag), jnp.stack(kind))
 
 
 class Analysis(NamedTuple):
-    """Equilibria and their linear stability at one parameter point (per branch, see `Equilibria`).
+    r"""Equilibria and their linear stability at one parameter point (per branch, see `Equilibria`).
 
     - `x`, `x_imag`, `kind`: as in `Equilibria`;
     - `coeffs`: (4, 3) the coefficients $(c_2, c_1, c_0)$ of $c_2 r^2 + c_1 r + c_0 = 0$ (3.50), i.e.
-      $\\partial F/\\partial x''$, $\\partial F/\\partial x'$, $\\partial F/\\partial x$ at $(x_0, 0, 0)$ by
+      $\partial F/\partial x''$, $\partial F/\partial x'$, $\partial F/\partial x$ at $(x_0, 0, 0)$ by
       automatic differentiation (NaN for non-real branches);
     - `eig_re`, `eig_im`: (4, 2) the characteristic roots r, by descending real part;
     - `stable`: (4,) int8: 1 if both Re r < 0, 0 if not, -1 if the branch is not a real equilibrium.
@@ -183,16 +195,99 @@ class Analysis(NamedTuple):
     stable: jax.Array
 
 
+def _fence(tree, flag):
+    """Store `tree` before it is used again, when `flag` is a runtime-true, unbatched predicate.
+
+    XLA's CPU fusion copies cheap-looking producers into each consumer, so under `vmap` the roots of
+    (3.45), used by every later expression, are recomputed many times over. A conditional on a value
+    XLA cannot see at compile time is a boundary it does not fuse across. The other branch adds 0.0
+    (so it cannot be merged with the first) and is never taken for valid parameters. `flag=None`
+    turns the fence off.
+    """
+    if flag is None:
+        return tree
+
+    def same(v):
+        return jax.tree.map(lambda a: a + 0.0 if jnp.issubdtype(a.dtype, jnp.floating) else a, v)
+
+    return jax.lax.cond(flag, lambda v: v, same, tree)
+
+
+def branch_stability(x, x_imag, kind, p: Tube3Params) -> dict:
+    """Linear stability (3.50) of one branch: coefficients (c2, c1, c0), the two roots and the flag.
+
+    Written for one branch; `analyze` vmaps it over the four branches, `analyze_unstacked` unrolls it.
+    """
+    del x_imag
+    real = kind == polynomial.REAL
+    # evaluate somewhere harmless for non-real branches
+    c = characteristic_coefficient_terms(residual, jnp.where(real, x, 0.0), p)
+    r1, i1, r2, i2 = polynomial.quadratic_roots_unstacked(*c)
+
+    def only_real(v):
+        return jnp.where(real, v, jnp.nan)
+
+    stable = ((r1 < 0) & (r2 < 0)).astype(jnp.int8)
+    return {
+        "coeffs": tuple(only_real(ci) for ci in c),
+        "eig_re": (only_real(r1), only_real(r2)),
+        "eig_im": (only_real(i1), only_real(i2)),
+        "stable": jnp.where(real, stable, jnp.int8(-1)),
+    }
+
+
+def analyze_unstacked(p: Tube3Params, fence=None) -> dict:
+    """`analyze` as nested tuples of scalars (branch, then coefficient or mode): the fast form for
+    batched kernels, where small stacked vectors cost more than the arithmetic. `fence`: an optional
+    runtime-true, unbatched boolean (e.g. `fixed.h > 0` in a sweep kernel) that keeps XLA from
+    recomputing shared intermediate results (see `_fence`)."""
+    xs, ims, kinds = _fence(equilibria_unstacked(p), fence)
+    per_branch = [branch_stability(x, im, k, p) for x, im, k in zip(xs, ims, kinds, strict=True)]
+    out = {"x": xs, "x_imag": ims, "kind": kinds}
+    for key in ("coeffs", "eig_re", "eig_im", "stable"):
+        out[key] = tuple(b[key] for b in per_branch)
+    return out
+
+
 @jax.jit
 def analyze(p: Tube3Params) -> Analysis:
-    """Equilibria of (3.38) and the linear stability (3.50) of each, by autodiff of `residual`."""
+    """Equilibria of (3.38) and the linear stability (3.50) of each, by autodiff of `residual`.
+
+    For one parameter point; for large batches `analyze_batch` is much faster than `jax.vmap(analyze)`.
+    """
     eq = equilibria(p)
-    real = eq.is_real
-    x0 = jnp.where(real, eq.x, 0.0)  # evaluate somewhere harmless for non-real branches
-    coeffs = jax.vmap(lambda x: characteristic_coefficients(residual, x, p))(x0)
-    roots = jax.vmap(characteristic_roots)(coeffs)
-    coeffs = jnp.where(real[:, None], coeffs, jnp.nan)
-    eig_re = jnp.where(real[:, None], jnp.real(roots), jnp.nan)
-    eig_im = jnp.where(real[:, None], jnp.imag(roots), jnp.nan)
-    stable = jnp.where(real, jnp.all(eig_re < 0, axis=1).astype(jnp.int8), jnp.int8(-1))
-    return Analysis(eq.x, eq.x_imag, eq.kind, coeffs, eig_re, eig_im, stable.astype(jnp.int8))
+    b = jax.vmap(branch_stability, in_axes=(0, 0, 0, None))(eq.x, eq.x_imag, eq.kind, p)
+    return Analysis(
+        eq.x,
+        eq.x_imag,
+        eq.kind,
+        jnp.stack(b["coeffs"], axis=-1),
+        jnp.stack(b["eig_re"], axis=-1),
+        jnp.stack(b["eig_im"], axis=-1),
+        b["stable"],
+    )
+
+
+@jax.jit
+def _analyze_columns(p: Tube3Params):
+    return jax.vmap(lambda q: analyze_unstacked(q, fence=p.h[0] > 0))(p)
+
+
+@jax.jit
+def _assemble(cols):
+    return Analysis(*(stack_columns(cols[k]) for k in Analysis._fields))
+
+
+def analyze_batch(p: Tube3Params) -> Analysis:
+    """`analyze` for a batch of parameter points of any shape (fields broadcast together).
+
+    Returns an `Analysis` whose arrays have the batch shape in front. Use this rather than
+    `jax.vmap(analyze)` for large batches: it computes unstacked columns and stacks them in a separate
+    XLA computation, which on the CPU is about 10x faster (XLA would otherwise recompute the solve for
+    each element of the stacked per-branch arrays).
+    """
+    p = p.broadcast()
+    shape = jnp.shape(p.u0)
+    flat = jax.tree.map(lambda a: jnp.reshape(a, (-1,)), p)
+    out = _assemble(_analyze_columns(flat))
+    return Analysis(*(jnp.reshape(a, shape + a.shape[1:]) for a in out))

@@ -1,0 +1,1 @@
+"""The sweep engine: YAML config -> grid -> sharded, vmapped kernels -> streamed HDF5."""

@@ -1,0 +1,477 @@
+"""Sweep configs: YAML read with `yaml.safe_load`, validated completely before anything runs.
+
+Every mistake raises `ConfigError` whose message names the file, the line (where the YAML has one), the
+key, what was expected and what was found, e.g.::
+
+    configs/fig3_6.yaml:7: grid.xi.num: expected a whole number >= 1, got 0
+
+Numbers written like ``1e-8`` (which YAML 1.1 reads as a string) are accepted as numbers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from hosejax.params import (
+    PARAMETER_INFO,
+    PARAMETER_NAMES,
+    THESIS_DEFAULTS,
+    ParameterError,
+    check_parameter,
+)
+
+__all__ = [
+    "ConfigError",
+    "Axis",
+    "PlotSpec",
+    "SweepConfig",
+    "load_config",
+    "parse_config",
+    "MODELS",
+    "COMPUTE_KINDS",
+    "DEFAULT_CHUNK",
+]
+
+#: models a sweep can run, and the parameters each one has
+MODELS: dict[str, tuple[str, ...]] = {"tube3": PARAMETER_NAMES}
+#: what a sweep can compute
+COMPUTE_KINDS = ("equilibria", "stability", "folds")
+PLOT_KINDS = (
+    "equilibria",
+    "equilibria_stability",
+    "equilibrium_surface",
+    "stability_surface",
+    "slices",
+)
+DEFAULT_CHUNK = 262_144
+DEFAULT_FOLD_SAMPLES = 1024
+DEFAULT_MAX_FOLDS = 4
+TOP_KEYS = (
+    "name",
+    "description",
+    "model",
+    "params",
+    "grid",
+    "compute",
+    "fold_axis",
+    "fold_samples",
+    "max_folds",
+    "chunk",
+    "output",
+    "plot",
+)
+_NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
+
+
+class ConfigError(ValueError):
+    """A config that cannot run; the message names the file, line and key and what to fix."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Axis:
+    """One swept parameter: its name, its values (float64, strictly increasing) and how they were given."""
+
+    name: str
+    values: np.ndarray
+    spacing: str  # "linear", "log" or "values"
+
+    @property
+    def num(self) -> int:
+        return len(self.values)
+
+    def describe(self) -> str:
+        if self.num == 1:
+            return f"{self.name} = {self.values[0]:g}"
+        return f"{self.name}: {self.num} values, {self.spacing} {self.values[0]:g} ... {self.values[-1]:g}"
+
+
+@dataclasses.dataclass(frozen=True)
+class PlotSpec:
+    kind: str | None = None
+    branches: tuple[int, ...] | None = None
+    title: str | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepConfig:
+    """A validated sweep: everything the engine needs, nothing it has to check again."""
+
+    name: str
+    model: str
+    params: dict[str, float]  # the fixed parameters, thesis defaults filled in
+    axes: tuple[Axis, ...]
+    compute: tuple[str, ...]
+    fold_axis: str | None
+    fold_samples: int
+    max_folds: int
+    chunk: int
+    output: Path
+    plot: PlotSpec
+    description: str = ""
+    source: str = ""  # the YAML text
+    path: Path | None = None
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(a.num for a in self.axes)
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape, dtype=np.int64))
+
+    @property
+    def axis_names(self) -> tuple[str, ...]:
+        return tuple(a.name for a in self.axes)
+
+    def semantic(self) -> dict:
+        """What determines the numbers in the result (not its name, output path or plot style)."""
+        return {
+            "model": self.model,
+            "params": {k: float(v) for k, v in sorted(self.params.items())},
+            "axes": [
+                {
+                    "name": a.name,
+                    "num": a.num,
+                    "sha256": hashlib.sha256(np.ascontiguousarray(a.values).tobytes()).hexdigest(),
+                }
+                for a in self.axes
+            ],
+            "compute": sorted(self.compute),
+            "fold_axis": self.fold_axis,
+            "fold_samples": self.fold_samples if "folds" in self.compute else None,
+            "max_folds": self.max_folds if "folds" in self.compute else None,
+            "chunk": self.chunk,
+        }
+
+    def fingerprint(self) -> str:
+        return hashlib.sha256(json.dumps(self.semantic(), sort_keys=True).encode()).hexdigest()
+
+
+# ---- YAML with line numbers ------------------------------------------------------------------
+
+
+def _line_map(text: str) -> dict[tuple, int]:
+    """Map key paths, e.g. ('grid', 'xi', 'num'), to 1-based line numbers of their values."""
+    lines: dict[tuple, int] = {}
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError:
+        return lines
+
+    def walk(node, path):
+        lines.setdefault(path, node.start_mark.line + 1)
+        if isinstance(node, yaml.MappingNode):
+            for key_node, value_node in node.value:
+                key = key_node.value
+                lines[(*path, key)] = key_node.start_mark.line + 1
+                walk(value_node, (*path, key))
+        elif isinstance(node, yaml.SequenceNode):
+            for i, item in enumerate(node.value):
+                walk(item, (*path, i))
+
+    if root is not None:
+        walk(root, ())
+    return lines
+
+
+class _Context:
+    def __init__(self, source: str, text: str):
+        self.source = source
+        self.lines = _line_map(text)
+
+    def error(self, path: tuple, message: str) -> ConfigError:
+        line = None
+        for k in range(len(path), -1, -1):
+            if path[:k] in self.lines:
+                line = self.lines[path[:k]]
+                break
+        where = f"{self.source}:{line}" if line else self.source
+        key = ".".join(str(p) for p in path) if path else "(top level)"
+        return ConfigError(f"{where}: {key}: {message}")
+
+
+def _got(value) -> str:
+    return (
+        f"got {value!r}" if not isinstance(value, dict | list) else f"got a {type(value).__name__}"
+    )
+
+
+def _number(ctx, path, value) -> float:
+    if isinstance(value, bool) or value is None:
+        raise ctx.error(path, f"expected a number, {_got(value)}")
+    if isinstance(value, int | float):
+        out = float(value)
+    elif isinstance(value, str):
+        try:
+            out = float(value.strip())  # YAML 1.1 reads 1e-8 as a string
+        except ValueError:
+            raise ctx.error(path, f"expected a number, {_got(value)}") from None
+    else:
+        raise ctx.error(path, f"expected a number, {_got(value)}")
+    if not math.isfinite(out):
+        raise ctx.error(path, f"expected a finite number, {_got(value)}")
+    return out
+
+
+def _whole(ctx, path, value, minimum: int) -> int:
+    out = _number(ctx, path, value)
+    if out != int(out) or out < minimum:
+        raise ctx.error(path, f"expected a whole number >= {minimum}, {_got(value)}")
+    return int(out)
+
+
+def _string(ctx, path, value) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise ctx.error(path, f"expected a non-empty string, {_got(value)}")
+    return value.strip()
+
+
+def _mapping(ctx, path, value, allowed: tuple[str, ...] | None = None) -> dict:
+    if not isinstance(value, dict):
+        raise ctx.error(path, f"expected a mapping (key: value lines), {_got(value)}")
+    for key in value:
+        if not isinstance(key, str):
+            raise ctx.error(path, f"keys must be names, got {key!r}")
+        if allowed is not None and key not in allowed:
+            raise ctx.error(
+                (*path, key), f"unknown key; the keys allowed here are: {', '.join(allowed)}"
+            )
+    return value
+
+
+def _parse_axis(ctx, name: str, spec) -> Axis:
+    path = ("grid", name)
+    if isinstance(spec, list):
+        spec = {"values": spec}
+    spec = _mapping(ctx, path, spec, ("start", "stop", "num", "spacing", "values"))
+    if "values" in spec:
+        extra = sorted(set(spec) - {"values"})
+        if extra:
+            raise ctx.error(
+                (*path, extra[0]), "give either values: [...] or start/stop/num, not both"
+            )
+        raw = spec["values"]
+        if not isinstance(raw, list) or not raw:
+            raise ctx.error((*path, "values"), f"expected a non-empty list of numbers, {_got(raw)}")
+        values = np.array([_number(ctx, (*path, "values", i), v) for i, v in enumerate(raw)])
+        if len(values) > 1 and not np.all(np.diff(values) > 0):
+            raise ctx.error((*path, "values"), "values must be strictly increasing")
+        axis = Axis(name, values, "values")
+    else:
+        for key in ("start", "stop", "num"):
+            if key not in spec:
+                raise ctx.error(path, f"missing key {key!r} (an axis is start/stop/num or values)")
+        start = _number(ctx, (*path, "start"), spec["start"])
+        stop = _number(ctx, (*path, "stop"), spec["stop"])
+        num = _whole(ctx, (*path, "num"), spec["num"], 1)
+        spacing = spec.get("spacing", "linear")
+        if spacing not in ("linear", "log"):
+            raise ctx.error((*path, "spacing"), f"expected 'linear' or 'log', {_got(spacing)}")
+        if num > 1 and not start < stop:
+            raise ctx.error((*path, "stop"), f"expected stop > start ({start:g}), got {stop:g}")
+        if num == 1 and start != stop:
+            raise ctx.error((*path, "num"), "num: 1 needs start == stop (or use values: [v])")
+        if spacing == "log":
+            if start <= 0:
+                raise ctx.error((*path, "start"), f"log spacing needs start > 0, got {start:g}")
+            values = np.geomspace(start, stop, num)
+        else:
+            values = np.linspace(start, stop, num)
+        values[0], values[-1] = start, stop
+        axis = Axis(name, values, spacing)
+    try:
+        check_parameter(name, axis.values)
+    except ParameterError as err:
+        raise ctx.error(path, f"a value leaves the parameter's valid range: {err}") from None
+    return axis
+
+
+def parse_config(text: str, source: str = "<config>", path: Path | None = None) -> SweepConfig:
+    """Validate a config given as YAML text; raise `ConfigError` naming the first problem found."""
+    ctx = _Context(source, text)
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f"{source}:{mark.line + 1}" if mark is not None else source
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ConfigError(f"{where}: not valid YAML: {problem}") from None
+    if data is None:
+        raise ConfigError(f"{source}: the file is empty; a config needs at least model and grid")
+    data = _mapping(ctx, (), data, TOP_KEYS)
+
+    for key in ("model", "grid"):
+        if key not in data:
+            raise ctx.error((), f"missing required key {key!r}")
+    model = _string(ctx, ("model",), data["model"])
+    if model not in MODELS:
+        raise ctx.error(("model",), f"unknown model {model!r}; the models are: {', '.join(MODELS)}")
+    names = MODELS[model]
+
+    default_name = Path(source).stem if path is not None else "sweep"
+    name = _string(ctx, ("name",), data["name"]) if "name" in data else default_name
+    if not _NAME_RE.match(name):
+        raise ctx.error(("name",), f"use letters, digits, '_', '-' or '.', {_got(name)}")
+    description = (
+        _string(ctx, ("description",), data["description"]) if "description" in data else ""
+    )
+
+    params_in = _mapping(ctx, ("params",), data.get("params") or {})
+    fixed: dict[str, float] = {}
+    for key, value in params_in.items():
+        if key not in names:
+            raise ctx.error(
+                ("params", key),
+                f"not a parameter of {model}; the parameters are: {', '.join(names)}",
+            )
+        fixed[key] = _number(ctx, ("params", key), value)
+        try:
+            check_parameter(key, fixed[key])
+        except ParameterError as err:
+            raise ctx.error(("params", key), str(err)) from None
+
+    grid_in = _mapping(ctx, ("grid",), data["grid"])
+    if not grid_in:
+        raise ctx.error(
+            ("grid",), "expected at least one axis, e.g. u0: {start: 0.01, stop: 1, num: 100}"
+        )
+    axes = []
+    for key, spec in grid_in.items():
+        if key not in names:
+            raise ctx.error(
+                ("grid", key),
+                f"not a parameter of {model}, so it cannot be an axis; the parameters are: {', '.join(names)}",
+            )
+        if key in fixed:
+            raise ctx.error(
+                ("grid", key), f"{key} is also fixed under params; keep only one of the two"
+            )
+        axes.append(_parse_axis(ctx, key, spec))
+    axis_names = tuple(a.name for a in axes)
+
+    compute_in = data.get("compute", ["equilibria", "stability"])
+    if isinstance(compute_in, str):
+        compute_in = [compute_in]
+    if not isinstance(compute_in, list) or not compute_in:
+        raise ctx.error(
+            ("compute",), f"expected a list such as [equilibria, stability], {_got(compute_in)}"
+        )
+    compute = []
+    for i, kind in enumerate(compute_in):
+        if kind not in COMPUTE_KINDS:
+            raise ctx.error(
+                ("compute", i), f"unknown kind {kind!r}; the kinds are: {', '.join(COMPUTE_KINDS)}"
+            )
+        if kind not in compute:
+            compute.append(kind)
+    if "stability" in compute and "equilibria" not in compute:
+        compute.insert(0, "equilibria")  # stability is of the equilibria: store them too
+
+    fold_axis = None
+    if "fold_axis" in data:
+        fold_axis = _string(ctx, ("fold_axis",), data["fold_axis"])
+        if fold_axis not in axis_names:
+            raise ctx.error(
+                ("fold_axis",),
+                f"{fold_axis!r} is not swept; choose one of the grid axes: {', '.join(axis_names)}",
+            )
+        if "folds" not in compute:
+            raise ctx.error(("fold_axis",), "fold_axis is set but compute does not include folds")
+    elif "folds" in compute:
+        if len(axes) == 1:
+            fold_axis = axis_names[0]
+        else:
+            raise ctx.error(
+                ("compute",),
+                f"folds need fold_axis: one of the grid axes ({', '.join(axis_names)})",
+            )
+    if fold_axis is not None and next(a for a in axes if a.name == fold_axis).num < 2:
+        raise ctx.error(("grid", fold_axis), "the fold axis needs at least 2 values")
+
+    fold_samples = DEFAULT_FOLD_SAMPLES
+    if "fold_samples" in data:
+        fold_samples = _whole(ctx, ("fold_samples",), data["fold_samples"], 2)
+    max_folds = DEFAULT_MAX_FOLDS
+    if "max_folds" in data:
+        max_folds = _whole(ctx, ("max_folds",), data["max_folds"], 1)
+    chunk = DEFAULT_CHUNK
+    if "chunk" in data:
+        chunk = _whole(ctx, ("chunk",), data["chunk"], 1)
+
+    output = (
+        Path(_string(ctx, ("output",), data["output"]))
+        if "output" in data
+        else Path("sweeps") / f"{name}.h5"
+    )
+
+    plot = PlotSpec()
+    if "plot" in data:
+        plot_in = _mapping(ctx, ("plot",), data["plot"], ("kind", "branches", "title"))
+        kind = plot_in.get("kind")
+        if kind is not None and kind not in PLOT_KINDS:
+            raise ctx.error(
+                ("plot", "kind"),
+                f"unknown plot kind {kind!r}; the kinds are: {', '.join(PLOT_KINDS)}",
+            )
+        branches = plot_in.get("branches")
+        if branches is not None:
+            if not isinstance(branches, list) or not branches:
+                raise ctx.error(
+                    ("plot", "branches"), f"expected a list of branch numbers, {_got(branches)}"
+                )
+            branches = tuple(
+                _whole(ctx, ("plot", "branches", i), b, 0) for i, b in enumerate(branches)
+            )
+        title = _string(ctx, ("plot", "title"), plot_in["title"]) if "title" in plot_in else None
+        plot = PlotSpec(kind, branches, title)
+
+    params = {k: float(THESIS_DEFAULTS[k]) for k in names if k not in axis_names}
+    params.update(fixed)
+    return SweepConfig(
+        name=name,
+        model=model,
+        params=params,
+        axes=tuple(axes),
+        compute=tuple(compute),
+        fold_axis=fold_axis,
+        fold_samples=fold_samples,
+        max_folds=max_folds,
+        chunk=chunk,
+        output=output,
+        plot=plot,
+        description=description,
+        source=text,
+        path=path,
+    )
+
+
+def load_config(path: str | Path) -> SweepConfig:
+    """Read and validate a config file; unreadable files raise `ConfigError` too."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(
+            f"{path}: no such file; give the path of a YAML config (see configs/)"
+        ) from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a folder, not a config file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{path}: cannot read it ({err})") from None
+    return parse_config(text, source=str(path), path=path)
+
+
+def units(name: str) -> str:
+    return PARAMETER_INFO[name][1]
+
+
+def long_name(name: str) -> str:
+    return PARAMETER_INFO[name][0]

@@ -1,0 +1,237 @@
+"""Per-point and per-line kernels of a sweep, written for one point and batched with `vmap`.
+
+The parameters that vary are traced arguments (the axis values of the batch, and the fixed parameters
+as a `Tube3Params` pytree), so one compiled kernel serves every chunk of a run: the kernel is compiled
+once per run and batch shape, never per chunk or per point.
+
+Grid kernel: per grid point, the equilibria (x_eq, x_eq_imag) and, if asked, their stability (eig_re,
+eig_im, stable). Fold kernel: per line along the fold axis (one point of the other axes), the sign
+changes of the discriminant of (3.45) on `fold_samples` values, each refined by bisection.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from hosejax.analysis import events
+from hosejax.analysis.polynomial import cubic_discriminant
+from hosejax.columns import stack_columns
+from hosejax.models import tube3
+from hosejax.params import PARAMETER_INFO, PARAMETER_NAMES, Tube3Params
+from hosejax.sweep.config import SweepConfig
+
+__all__ = [
+    "Variable",
+    "ModelSpec",
+    "MODEL_SPECS",
+    "grid_variables",
+    "fold_variables",
+    "make_grid_kernel",
+    "make_fold_kernel",
+    "fixed_params",
+    "fold_samples",
+    "assemble",
+]
+
+
+@dataclasses.dataclass(frozen=True)
+class Variable:
+    """One output variable: its name, the model dimensions it adds after the axes, and its dtype."""
+
+    name: str
+    dims: tuple[str, ...]
+    dtype: np.dtype
+    long_name: str
+    units: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelSpec:
+    name: str
+    params_class: type
+    dims: dict[str, int]  # model dimensions, e.g. {"branch": 4, "mode": 2}
+    variables: dict[str, tuple[Variable, ...]]  # by compute kind
+    dim_docs: dict[str, str]
+
+
+TUBE3 = ModelSpec(
+    name="tube3",
+    params_class=Tube3Params,
+    dims={"branch": tube3.N_BRANCHES, "mode": tube3.N_MODES},
+    variables={
+        "equilibria": (
+            Variable(
+                "x_eq",
+                ("branch",),
+                np.dtype("f8"),
+                "equilibrium displacement x0 of (3.38) (real root; NaN where complex or absent)",
+            ),
+            Variable(
+                "x_eq_imag",
+                ("branch",),
+                np.dtype("f8"),
+                "imaginary part of the root of (3.45) (0 for real equilibria; NaN where absent)",
+            ),
+        ),
+        "stability": (
+            Variable(
+                "eig_re",
+                ("branch", "mode"),
+                np.dtype("f8"),
+                "real part of the characteristic roots r of (3.50), by descending real part",
+            ),
+            Variable(
+                "eig_im",
+                ("branch", "mode"),
+                np.dtype("f8"),
+                "imaginary part of the characteristic roots r of (3.50)",
+            ),
+            Variable(
+                "stable",
+                ("branch",),
+                np.dtype("i1"),
+                "1 stable (both Re r < 0), 0 unstable, -1 not a real equilibrium",
+            ),
+        ),
+    },
+    dim_docs={
+        "branch": "0: x = 0; 1-3: roots of the cubic (3.45) by descending real part",
+        "mode": "the two characteristic roots of (3.50), by descending real part",
+        "fold": "saddle-node values along the fold axis, ascending, NaN-padded",
+    },
+)
+
+MODEL_SPECS: dict[str, ModelSpec] = {"tube3": TUBE3}
+
+
+def grid_variables(cfg: SweepConfig) -> tuple[Variable, ...]:
+    spec = MODEL_SPECS[cfg.model]
+    out: list[Variable] = []
+    for kind in ("equilibria", "stability"):
+        if kind in cfg.compute:
+            out.extend(spec.variables[kind])
+    return tuple(out)
+
+
+def fold_variables(cfg: SweepConfig) -> tuple[Variable, ...]:
+    if "folds" not in cfg.compute:
+        return ()
+    a = cfg.fold_axis
+    unit = PARAMETER_INFO[a][1]
+    return (
+        Variable(
+            f"fold_{a}",
+            ("fold",),
+            np.dtype("f8"),
+            f"saddle-node values of {a} (discriminant of (3.45) = 0)",
+            unit,
+        ),
+        Variable(
+            f"fold_{a}_x",
+            ("fold",),
+            np.dtype("f8"),
+            f"double root x0 at each saddle-node along {a}",
+        ),
+        Variable(
+            f"fold_{a}_count",
+            (),
+            np.dtype("i4"),
+            f"number of saddle-nodes found along {a} (more than the fold dimension holds if larger)",
+        ),
+    )
+
+
+def fixed_params(cfg: SweepConfig) -> Tube3Params:
+    """The fixed parameters as a pytree; swept ones hold their first value (replaced per point)."""
+    values = dict(cfg.params)
+    for axis in cfg.axes:
+        values[axis.name] = float(axis.values[0])
+    return MODEL_SPECS[cfg.model].params_class(**{k: values[k] for k in PARAMETER_NAMES})
+
+
+def _with_values(p, names, values):
+    return dataclasses.replace(p, **{n: values[i] for i, n in enumerate(names)})
+
+
+def make_grid_kernel(cfg: SweepConfig) -> Callable:
+    """`kernel(points (B, n_axes), fixed) -> {name: nested tuples of (B,) arrays}`, batched with vmap.
+
+    Outputs stay unstacked (one (B,) array per branch and mode): stacking small per-point vectors costs
+    more than the arithmetic under vmap on the CPU. `stack_columns` assembles them on the host.
+    """
+    names = cfg.axis_names
+    with_stability = "stability" in cfg.compute
+
+    def one(values, fixed):
+        p = _with_values(fixed, names, values)
+        if with_stability:
+            # the fence (a runtime-true, unbatched predicate) stops XLA from recomputing the roots
+            # in every consumer; see tube3.analyze_unstacked
+            cols = tube3.analyze_unstacked(p, fence=fixed.h > 0)
+        else:
+            x, x_imag, kind = tube3.equilibria_unstacked(p)
+            cols = {"x": x, "x_imag": x_imag, "kind": kind}
+        out = {
+            "x_eq": tuple(
+                jnp.where(k == 0, x, jnp.nan) for x, k in zip(cols["x"], cols["kind"], strict=True)
+            ),
+            "x_eq_imag": cols["x_imag"],
+        }
+        if with_stability:
+            out.update(eig_re=cols["eig_re"], eig_im=cols["eig_im"], stable=cols["stable"])
+        return out
+
+    return jax.vmap(one, in_axes=(0, None))
+
+
+def assemble(results: dict) -> dict:
+    """The kernel's unstacked outputs as stacked arrays (use in a separate `jit`)."""
+    return {name: stack_columns(v) for name, v in results.items()}
+
+
+def fold_samples(cfg: SweepConfig) -> np.ndarray:
+    """The values of the fold axis on which saddle-nodes are bracketed (then refined)."""
+    axis = next(a for a in cfg.axes if a.name == cfg.fold_axis)
+    lo, hi = float(axis.values[0]), float(axis.values[-1])
+    if axis.spacing == "log":
+        s = np.geomspace(lo, hi, cfg.fold_samples)
+    else:
+        s = np.linspace(lo, hi, cfg.fold_samples)
+    s[0], s[-1] = lo, hi
+    return s
+
+
+def make_fold_kernel(cfg: SweepConfig) -> Callable:
+    """`kernel(others (B, n_other), samples (S,), fixed) -> {fold, fold_x, count}` per line."""
+    axis = cfg.fold_axis
+    others = tuple(n for n in cfg.axis_names if n != axis)
+    max_folds = cfg.max_folds
+
+    def one(values, samples, fixed):
+        p = _with_values(fixed, others, values)
+
+        def at(v):
+            coeffs = tube3.cubic_coefficients(dataclasses.replace(p, **{axis: v}))
+            return coeffs, cubic_discriminant(coeffs)
+
+        coeffs, disc = jax.vmap(at)(samples)
+        ok = events.cubic_is_regular(coeffs, disc)
+        change = events.fold_sign_change(disc[:-1], disc[1:], ok[:-1], ok[1:])
+        count = jnp.sum(change).astype(jnp.int32)
+        (idx,) = jnp.nonzero(change, size=max_folds, fill_value=0)
+        valid = jnp.arange(max_folds) < count
+        v, x = jax.vmap(lambda lo, hi: events.refine_fold(p, axis, lo, hi))(
+            samples[idx], samples[idx + 1]
+        )
+        return {
+            f"fold_{axis}": jnp.where(valid, v, jnp.nan),
+            f"fold_{axis}_x": jnp.where(valid, x, jnp.nan),
+            f"fold_{axis}_count": count,
+        }
+
+    return jax.vmap(one, in_axes=(0, None, None))

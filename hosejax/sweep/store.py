@@ -1,0 +1,352 @@
+"""HDF5 results: netCDF-4 compatible layout, streamed writes, and the bookkeeping that makes resume safe.
+
+Layout (`xarray.open_dataset(path, engine="h5netcdf")` gives named dimensions):
+
+- one coordinate variable per swept axis, named after the parameter (a dimension scale), and the model
+  dimensions as integer coordinates (`branch`, `mode`, and `fold` when folds are computed);
+- the data variables, (*axes, *model dims) or, for folds, (*other axes, fold);
+- global attributes: `hosejax_version`, `model`, `name`, `config` (the YAML text), `param_<name>` for each
+  fixed parameter, `created`, `jax_version`, `devices`, `git_commit` (when known), `elapsed_s`,
+  `points_per_s`, `compile_s` and `status` (`complete` only once every chunk is written);
+- a group `/_hosejax` (invisible to xarray) with `task_done`, one byte per chunk, and the config's
+  fingerprint for `--resume`.
+
+Crash safety: the whole file structure is created under a temporary name and renamed into place, and
+every dataset is allocated when it is created (contiguous, `H5D_ALLOC_TIME_EARLY`, no fill write), so
+that after creation a run only writes raw data. A chunk's data is flushed before its `task_done` byte,
+so a process killed at any moment (SIGKILL included) leaves a file whose metadata is intact and whose
+`task_done` never claims a chunk that was not fully written.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import h5py
+import numpy as np
+from h5py import h5d, h5p, h5s, h5t
+
+from hosejax.params import PARAMETER_INFO
+from hosejax.sweep.config import SweepConfig
+from hosejax.sweep.grid import flat_range_slabs
+from hosejax.sweep.kernels import MODEL_SPECS, Variable
+
+__all__ = ["ResultWriter", "Result", "open_result", "ResultError", "FORMAT_VERSION"]
+
+FORMAT_VERSION = 1
+_BOOK = "_hosejax"
+
+
+class ResultError(ValueError):
+    """A result file that cannot be used as asked (missing, damaged, or not a hosejax result)."""
+
+
+def _git_commit() -> str | None:
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
+        )
+        if head.returncode != 0:
+            return None
+        dirty = subprocess.run(
+            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
+        return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def _allocated_dataset(
+    group: h5py.Group, name: str, shape: tuple[int, ...], dtype: np.dtype
+) -> h5py.Dataset:
+    """A contiguous dataset whose storage is allocated now (so later writes touch raw data only)."""
+    dcpl = h5p.create(h5p.DATASET_CREATE)
+    dcpl.set_alloc_time(h5d.ALLOC_TIME_EARLY)
+    dcpl.set_fill_time(h5d.FILL_TIME_NEVER)
+    space = h5s.create_simple(shape) if shape else h5s.create(h5s.SCALAR)
+    dsid = h5d.create(group.id, name.encode(), h5t.py_create(np.dtype(dtype)), space, dcpl=dcpl)
+    return h5py.Dataset(dsid)
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    """Where things go: the axes, the model dims and the variables of each kind."""
+
+    axes: tuple[tuple[str, np.ndarray, str], ...]  # (name, values, spacing)
+    model_dims: dict[str, int]
+    grid_vars: tuple[Variable, ...]
+    fold_vars: tuple[Variable, ...]
+    fold_axis: str | None
+    max_folds: int
+
+    @property
+    def shape(self):
+        return tuple(len(v) for _, v, _ in self.axes)
+
+    @property
+    def other_axes(self):
+        return tuple(a for a in self.axes if a[0] != self.fold_axis)
+
+
+class ResultWriter:
+    """Creates (or reopens for resume) a result file and writes chunks into it."""
+
+    def __init__(self, path: Path, file: h5py.File, layout: Layout):
+        self.path = path
+        self.file = file
+        self.layout = layout
+        self._done = file[_BOOK]["task_done"]
+        self.done = np.asarray(self._done[...]).astype(bool)
+
+    # -- creation ------------------------------------------------------------------------------
+
+    @classmethod
+    def create(
+        cls,
+        path: Path,
+        cfg: SweepConfig,
+        layout: Layout,
+        n_grid_tasks: int,
+        n_fold_tasks: int,
+        lines_per_task: int,
+        devices: str,
+        jax_version: str,
+    ) -> ResultWriter:
+        from hosejax import __version__
+
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.creating-{os.getpid()}")
+        try:
+            with h5py.File(tmp, "w", libver="earliest") as f:
+                cls._write_structure(f, cfg, layout)
+                book = f.create_group(_BOOK)
+                _allocated_dataset(book, "task_done", (n_grid_tasks + n_fold_tasks,), np.uint8)
+                book["task_done"][...] = 0
+                book.attrs["fingerprint"] = cfg.fingerprint()
+                book.attrs["semantic"] = json.dumps(cfg.semantic(), sort_keys=True)
+                book.attrs["n_grid_tasks"] = n_grid_tasks
+                book.attrs["n_fold_tasks"] = n_fold_tasks
+                book.attrs["lines_per_task"] = lines_per_task
+                book.attrs["format_version"] = FORMAT_VERSION
+                a = f.attrs
+                a["hosejax_version"] = __version__
+                a["model"] = cfg.model
+                a["name"] = cfg.name
+                a["description"] = cfg.description
+                a["config"] = cfg.source
+                a["compute"] = ",".join(cfg.compute)
+                a["axes"] = ",".join(cfg.axis_names)
+                if cfg.fold_axis:
+                    a["fold_axis"] = cfg.fold_axis
+                for k, v in cfg.params.items():
+                    a[f"param_{k}"] = float(v)
+                a["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+                a["jax_version"] = jax_version
+                a["devices"] = devices
+                commit = _git_commit()
+                if commit:
+                    a["git_commit"] = commit
+                a["elapsed_s"] = 0.0
+                a["points_per_s"] = 0.0
+                a["compile_s"] = 0.0
+                a["status"] = "incomplete"
+            os.replace(tmp, path)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
+        return cls(path, h5py.File(path, "r+"), layout)
+
+    @staticmethod
+    def _write_structure(f: h5py.File, cfg: SweepConfig, layout: Layout) -> None:
+        spec = MODEL_SPECS[cfg.model]
+        for name, values, spacing in layout.axes:
+            d = f.create_dataset(name, data=np.asarray(values, np.float64))
+            d.make_scale(name)
+            d.attrs["long_name"] = PARAMETER_INFO[name][0]
+            d.attrs["units"] = PARAMETER_INFO[name][1]
+            d.attrs["spacing"] = spacing
+        dims = dict(layout.model_dims)
+        if layout.fold_vars:
+            dims["fold"] = layout.max_folds
+        for dim, n in dims.items():
+            d = f.create_dataset(dim, data=np.arange(n, dtype=np.int32))
+            d.make_scale(dim)
+            d.attrs["long_name"] = spec.dim_docs.get(dim, dim)
+        axis_names = [a[0] for a in layout.axes]
+        other_names = [a[0] for a in layout.other_axes]
+        for var, base in [(v, axis_names) for v in layout.grid_vars] + [
+            (v, other_names) for v in layout.fold_vars
+        ]:
+            shape = tuple(len(f[n]) for n in base) + tuple(dims[d] for d in var.dims)
+            d = _allocated_dataset(f, var.name, shape, var.dtype)
+            for i, dim in enumerate([*base, *var.dims]):
+                d.dims[i].attach_scale(f[dim])
+            d.attrs["long_name"] = var.long_name
+            if var.units:
+                d.attrs["units"] = var.units
+        f.flush()
+
+    # -- resume --------------------------------------------------------------------------------
+
+    @classmethod
+    def reopen(cls, path: Path, cfg: SweepConfig, layout: Layout) -> ResultWriter:
+        """Open an existing result to continue it; refuse one written by a different config."""
+        try:
+            f = h5py.File(path, "r+")
+        except OSError as err:
+            raise ResultError(
+                f"{path}: cannot resume: the file is not a readable HDF5 file ({err}); remove it or use --force"
+            ) from None
+        if _BOOK not in f or "fingerprint" not in f[_BOOK].attrs:
+            f.close()
+            raise ResultError(
+                f"{path}: cannot resume: it is not a hosejax sweep result; remove it or use --force"
+            )
+        book = f[_BOOK]
+        if book.attrs["fingerprint"] != cfg.fingerprint():
+            stored = json.loads(book.attrs["semantic"])
+            ours = cfg.semantic()
+            diff = [k for k in sorted(set(stored) | set(ours)) if stored.get(k) != ours.get(k)]
+            f.close()
+            raise ResultError(
+                f"{path}: refusing to resume: it was written by a different config "
+                f"(differs in: {', '.join(diff)}); use the config that made it, or --force to start over"
+            )
+        return cls(path, f, layout)
+
+    # -- writing -------------------------------------------------------------------------------
+
+    @property
+    def status(self) -> str:
+        return str(self.file.attrs["status"])
+
+    def write_grid(self, start: int, stop: int, results: dict[str, np.ndarray]) -> None:
+        self._write(self.layout.grid_vars, self.layout.shape, start, stop, results)
+
+    def write_folds(self, start: int, stop: int, results: dict[str, np.ndarray]) -> None:
+        shape = tuple(len(v) for _, v, _ in self.layout.other_axes)
+        self._write(self.layout.fold_vars, shape, start, stop, results)
+
+    def _write(self, variables, shape, start, stop, results) -> None:
+        slabs = flat_range_slabs(shape, start, stop)
+        for var in variables:
+            data = results[var.name]
+            dset = self.file[var.name]
+            tail = data.shape[1:]
+            for index, offset, block in slabs:
+                count = int(np.prod(block, dtype=np.int64))
+                dset[index + (slice(None),) * len(tail)] = data[offset : offset + count].reshape(
+                    block + tail
+                )
+
+    def mark_done(self, task: int) -> None:
+        self.file.flush()  # the data first ...
+        self._done[task] = 1  # ... then the claim that it is there
+        self.file.flush()
+        self.done[task] = True
+
+    def add_timing(self, elapsed_s: float, points: int, grid_s: float, compile_s: float) -> None:
+        a = self.file.attrs
+        a["elapsed_s"] = float(a["elapsed_s"]) + elapsed_s
+        a["compile_s"] = float(a["compile_s"]) + compile_s
+        if grid_s > 0 and points > 0:
+            a["points_per_s"] = points / grid_s
+
+    def finish(self) -> None:
+        if not self.done.all():
+            raise RuntimeError("finish() before every chunk is written")
+        self.file.flush()
+        self.file.attrs["status"] = "complete"
+        self.file.flush()
+
+    def close(self) -> None:
+        if self.file.id.valid:
+            self.file.close()
+
+
+# ---- reading -----------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class Result:
+    """A result file opened for reading (use as a context manager)."""
+
+    path: Path
+    file: h5py.File
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.file.close()
+
+    @property
+    def attrs(self) -> dict:
+        return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in self.file.attrs.items()}
+
+    @property
+    def axes(self) -> list[str]:
+        text = self.attrs.get("axes", "")
+        return [a for a in str(text).split(",") if a]
+
+    def axis(self, name: str) -> np.ndarray:
+        return np.asarray(self.file[name][...])
+
+    def spacing(self, name: str) -> str:
+        return str(self.file[name].attrs.get("spacing", "linear"))
+
+    @property
+    def variables(self) -> dict[str, h5py.Dataset]:
+        coords = set(self.axes) | {"branch", "mode", "fold"}
+        return {
+            k: v for k, v in self.file.items() if isinstance(v, h5py.Dataset) and k not in coords
+        }
+
+    def dims(self, name: str) -> list[str]:
+        d = self.file[name]
+        return [dim[0].name.lstrip("/") if len(dim) else "?" for dim in d.dims]
+
+    @property
+    def tasks(self) -> tuple[int, int]:
+        done = np.asarray(self.file[_BOOK]["task_done"][...])
+        return int(done.sum()), int(done.size)
+
+    @property
+    def complete(self) -> bool:
+        done, total = self.tasks
+        return self.attrs.get("status") == "complete" and done == total
+
+    @property
+    def compute(self) -> list[str]:
+        return [c for c in str(self.attrs.get("compute", "")).split(",") if c]
+
+    def params(self) -> dict[str, float]:
+        return {
+            k[len("param_") :]: float(v) for k, v in self.attrs.items() if k.startswith("param_")
+        }
+
+
+def open_result(path: str | Path) -> Result:
+    path = Path(path)
+    if not path.exists():
+        raise ResultError(
+            f"{path}: no such file; give the .h5 a sweep wrote (hosejax sweep CONFIG)"
+        )
+    try:
+        f = h5py.File(path, "r")
+    except OSError as err:
+        raise ResultError(f"{path}: not a readable HDF5 file ({err})") from None
+    if _BOOK not in f:
+        f.close()
+        raise ResultError(f"{path}: not a hosejax sweep result (no /{_BOOK} group)")
+    return Result(path, f)

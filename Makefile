@@ -5,7 +5,9 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.hosejax-installed
 
-.PHONY: run test lint clean
+CONFIGS := $(sort $(wildcard configs/fig3_*.yaml)) configs/surface4d.yaml
+
+.PHONY: run test bench lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -15,15 +17,22 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install -e '.[test]'
 	touch $(STAMP)
 
-## The main job: the thesis's headline results for the parameters (3.49).
+## The main job: every figure config -> sweeps/<name>.h5 -> sweeps/<name>*.png (about a minute on 2 cores).
 run: $(STAMP)
-	$(BIN)/hosejax point
-	$(BIN)/hosejax scan --axis u0 --from 0.01 --to 2
-	$(BIN)/hosejax scan --axis xi --from 0.01 --to 150 --u0 1
+	@for config in $(CONFIGS); do \
+	  name=$$(basename $$config .yaml); \
+	  $(BIN)/hosejax sweep $$config --force --quiet || exit $$?; \
+	  $(BIN)/hosejax plot sweeps/$$name.h5 || exit $$?; \
+	done
+	@echo "done: results (.h5) and figures (.png) are in sweeps/"
 
 ## The test suite (float64 everywhere; a few minutes on 2 cores).
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+## Benchmarks: hosejax side by side with numpy/scipy; JSON records in benchmarks/results/.
+bench: $(STAMP)
+	$(BIN)/python benchmarks/run.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check hosejax tests benchmarks

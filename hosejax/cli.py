@@ -10,10 +10,17 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 from hosejax.params import PARAMETER_INFO, PARAMETER_NAMES, THESIS_DEFAULTS, ParameterError
+from hosejax.plots.common import PlotError
+from hosejax.sweep.config import ConfigError
+from hosejax.sweep.runner import SweepError, SweepInterrupted
+from hosejax.sweep.store import ResultError
 
+EXIT_FAILURE = 1
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
 
 
 class UsageError(Exception):
@@ -186,6 +193,99 @@ def _cmd_scan(args) -> int:
     return 0
 
 
+# ---- sweep / plot / info -----------------------------------------------------------------------
+
+
+def _cmd_sweep(args) -> int:
+    import signal
+
+    from hosejax.sweep.config import load_config
+    from hosejax.sweep.runner import run_sweep
+
+    cfg = load_config(args.config)
+    out = Path(args.out) if args.out else cfg.output
+    if args.out and out.suffix not in (".h5", ".nc", ".hdf5"):
+        raise UsageError(f"--out {args.out}: give a file name ending in .h5")
+
+    def on_term(signum, frame):  # SIGTERM (a scheduler, kill) stops like Ctrl-C: cleanly
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    # Ctrl-C must interrupt even where the parent started us with SIGINT ignored (background jobs)
+    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        summary = run_sweep(
+            cfg,
+            out,
+            resume=args.resume,
+            force=args.force,
+            progress=not args.quiet and sys.stderr.isatty(),
+        )
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
+    if summary.computed_tasks == 0 and summary.status == "complete":
+        print(
+            f"{summary.path} is already complete; nothing to do (plot it with: hosejax plot {summary.path})"
+        )
+        return 0
+    rate = (
+        f"{summary.points_per_s / 1e6:.2f} M points/s" if summary.points_per_s else "no grid chunks"
+    )
+    resumed = f", {summary.skipped_tasks} chunks kept from before" if summary.skipped_tasks else ""
+    print(
+        f"wrote {summary.path}: {summary.points:,} points in {summary.elapsed_s:.1f} s "
+        f"({rate} on {summary.devices}; compile {summary.compile_s:.1f} s{resumed}); "
+        f"plot it with: hosejax plot {summary.path}"
+    )
+    return 0
+
+
+def _cmd_plot(args) -> int:
+    from hosejax.plots import plot_result
+    from hosejax.sweep.store import open_result
+
+    with open_result(args.result) as result:
+        outdir = Path(args.out) if args.out else result.path.parent
+        for path in plot_result(result, outdir):
+            print(path)
+    return 0
+
+
+def _cmd_info(args) -> int:
+    from hosejax.sweep.store import open_result
+
+    with open_result(args.result) as r:
+        a = r.attrs
+        done, total = r.tasks
+        state = (
+            "complete"
+            if r.complete
+            else f"INCOMPLETE ({done} of {total} chunks written; resume it)"
+        )
+        print(f"{r.path}: {state}")
+        print(f"  name {a.get('name')}, model {a.get('model')}, computed: {a.get('compute')}")
+        if a.get("description"):
+            print(f"  {a['description']}")
+        print("  axes:")
+        for name in r.axes:
+            v = r.axis(name)
+            print(f"    {name:<6} {len(v):>7} values, {r.spacing(name)} {v[0]:g} ... {v[-1]:g}")
+        print(f"  fixed parameters: {', '.join(f'{k}={v:g}' for k, v in r.params().items())}")
+        print("  variables:")
+        for name, d in r.variables.items():
+            print(f"    {name:<16} ({', '.join(r.dims(name))}) {d.dtype}")
+        print(
+            f"  provenance: hosejax {a.get('hosejax_version')}, jax {a.get('jax_version')}, "
+            f"devices {a.get('devices')}, git {a.get('git_commit', 'unknown')}, created {a.get('created')}"
+        )
+        print(
+            f"  timing: {float(a.get('elapsed_s', 0)):.2f} s elapsed, compile {float(a.get('compile_s', 0)):.2f} s, "
+            f"{float(a.get('points_per_s', 0)):,.0f} points/s"
+        )
+    return 0
+
+
 # ---- entry point ------------------------------------------------------------------------------
 
 
@@ -238,10 +338,69 @@ def build_parser() -> argparse.ArgumentParser:
         "--json", action="store_true", help="print one JSON object instead of a table"
     )
     scan.set_defaults(func=_cmd_scan)
+
+    sweep = sub.add_parser(
+        "sweep",
+        help="run a YAML-configured sweep into an HDF5 file (the main job)",
+        description="Run the sweep a YAML config describes (see configs/ and the README) and stream its "
+        "results into a netCDF-4 compatible HDF5 file. Ctrl-C stops cleanly; --resume continues.",
+    )
+    sweep.add_argument("config", metavar="CONFIG", help="the YAML config")
+    sweep.add_argument(
+        "--out", metavar="PATH", help="the result file (default: the config's output)"
+    )
+    sweep.add_argument("--resume", action="store_true", help="continue an interrupted result file")
+    sweep.add_argument("--force", action="store_true", help="overwrite an existing result file")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    sweep.set_defaults(func=_cmd_sweep)
+
+    plot = sub.add_parser(
+        "plot",
+        help="draw the figures that fit a sweep result (PNG)",
+        description="Draw the figures that fit a complete sweep result as PNG files and print their paths.",
+    )
+    plot.add_argument("result", metavar="RESULT.h5")
+    plot.add_argument(
+        "--out", metavar="DIR", help="folder for the PNGs (default: the result's folder)"
+    )
+    plot.set_defaults(func=_cmd_plot)
+
+    info = sub.add_parser(
+        "info",
+        help="axes, variables, status and provenance of a sweep result",
+        description="Describe a sweep result: its axes, variables, completeness and provenance.",
+    )
+    info.add_argument("result", metavar="RESULT.h5")
+    info.set_defaults(func=_cmd_info)
     return parser
 
 
+def _enable_compilation_cache() -> None:
+    """Keep compiled XLA programs between runs (~3x faster start of a repeated sweep).
+
+    In $HOSEJAX_CACHE_DIR, else $XDG_CACHE_HOME/hosejax/xla or ~/.cache/hosejax/xla; set
+    HOSEJAX_CACHE_DIR=off to turn it off.
+    """
+    import os
+
+    import jax
+
+    where = os.environ.get("HOSEJAX_CACHE_DIR")
+    if where == "off":
+        return
+    if not where:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        where = os.path.join(base, "hosejax", "xla")
+    try:
+        os.makedirs(where, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", where)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    except (OSError, AttributeError):  # an unwritable home, or an older JAX: just compile
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
+    _enable_compilation_cache()
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -249,12 +408,18 @@ def main(argv: list[str] | None = None) -> int:
             parser.print_help(sys.stderr)
             return EXIT_USAGE
         return args.func(args)
-    except (UsageError, ParameterError) as err:
+    except (UsageError, ParameterError, ConfigError, SweepError, ResultError, PlotError) as err:
         print(f"hosejax: error: {err}", file=sys.stderr)
         return EXIT_USAGE
+    except SweepInterrupted as err:
+        print(f"hosejax: {err}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except KeyboardInterrupt:
         print("hosejax: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except OSError as err:
+        print(f"hosejax: error: {err}", file=sys.stderr)
+        return EXIT_FAILURE
 
 
 if __name__ == "__main__":

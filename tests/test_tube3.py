@@ -151,3 +151,17 @@ def test_accuracy_near_the_fold(k, side):
     got = np.asarray(eq.x[1:]) + 1j * np.asarray(eq.x_imag[1:])
     rel = np.max(np.abs(got - exact) / np.abs(exact))
     assert rel < 2e-15 / np.sqrt(10.0**-k)
+
+
+@pytest.mark.parametrize("u0", [1e-9, 1e-6, 1e-4, 1e-2, 0.05])
+def test_accuracy_at_small_inflow(u0):
+    # V0 -> 0: the cubic's leading coefficients vanish like V0^2 and Cardano's formula cancels; the
+    # polished roots still match a 50-digit solve of the same float64 coefficients to rounding
+    mpmath.mp.dps = 50
+    coeffs = np.asarray(tube3.cubic_coefficients(Tube3Params(u0=u0)))
+    exact = mpmath.polyroots([mpmath.mpf(float(c)) for c in coeffs], maxsteps=500, extraprec=300)
+    exact = np.array([complex(r) for r in exact])
+    exact = exact[np.lexsort((-exact.imag, -exact.real))]
+    eq = tube3.equilibria(Tube3Params(u0=u0))
+    got = np.asarray(eq.x[1:]) + 1j * np.asarray(eq.x_imag[1:])
+    assert np.max(np.abs(got - exact) / np.abs(exact)) < 1e-14

@@ -158,14 +158,14 @@ def _cubic_nondegenerate(a3, a2, a1, a0):
     tri = [
         jnp.where(p < 0, m * jnp.cos(theta - 2.0 * jnp.pi * k / 3.0), 0.0) - shift for k in range(3)
     ]
-    r0, r1, r2 = _sort3_desc(*_newton_polish(b, c, d, tri))
+    r0, r1, r2 = _sort3_desc(*_newton_polish(b, c, d, tri, iterations=1))
 
     # one real root: Cardano with the cancellation-free choice of cube root
     half_q = 0.5 * q
     rad = jnp.sqrt(jnp.maximum(half_q * half_q + p**3 / 27.0, 0.0))
     big = -_sign_nonneg(half_q) * jnp.cbrt(jnp.abs(half_q) + rad)
     small = jnp.where(big == 0, 0.0, -p / (3.0 * jnp.where(big == 0, 1.0, big)))
-    (real,) = _newton_polish(b, c, d, [big + small - shift])
+    (real,) = _newton_polish(b, c, d, [big + small - shift], iterations=1)
     # the pair from Vieta on the polished real root: sum -b - r, product -d / r (or c + r(b + r))
     pair_re = 0.5 * (-b - real)
     pair_prod = jnp.where(real != 0, -d / jnp.where(real != 0, real, 1.0), c + real * (b + real))

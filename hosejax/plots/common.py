@@ -1,0 +1,78 @@
+"""Shared plotting helpers: branch colours, axis labels, reading arrays from a result."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hosejax.params import PARAMETER_INFO
+
+#: one colour per branch, shared by every figure (branch 0 is x = 0)
+BRANCH_COLORS = (
+    "black",
+    "tab:blue",
+    "tab:green",
+    "tab:red",
+    "tab:purple",
+    "tab:orange",
+    "tab:brown",
+)
+SYMBOLS = {
+    "u0": "$u_0$",
+    "xi": r"$\xi$",
+    "rho": r"$\rho$",
+    "F1": "$F_1$",
+    "alpha": r"$\alpha$",
+    "beta": r"$\beta$",
+    "h": "$h$",
+    "T": "$T$",
+    "mu0": r"$\mu_0$",
+}
+
+
+class PlotError(ValueError):
+    """A result that cannot be drawn as asked."""
+
+
+def color(branch: int) -> str:
+    return BRANCH_COLORS[branch % len(BRANCH_COLORS)]
+
+
+def axis_label(name: str) -> str:
+    unit = PARAMETER_INFO.get(name, ("", "", "", None, False))[1]
+    symbol = SYMBOLS.get(name, name)
+    return f"{symbol} [{unit}]" if unit and unit != "1" else symbol
+
+
+def branch_label(branch: int) -> str:
+    return "branch 0 ($x_0 = 0$)" if branch == 0 else f"branch {branch}"
+
+
+def read(result, name: str) -> np.ndarray:
+    if name not in result.file:
+        raise PlotError(
+            f"{result.path} has no variable {name!r} (computed: {', '.join(result.compute)})"
+        )
+    return np.asarray(result.file[name][...])
+
+
+def title(result, spec, default: str) -> str:
+    if spec.title:
+        return spec.title
+    desc = str(result.attrs.get("description", "") or "")
+    return desc or default
+
+
+def fixed_text(result, skip=()) -> str:
+    params = result.params()
+    return ", ".join(f"{k}={v:g}" for k, v in params.items() if k not in skip)
+
+
+def selected_branches(spec, n_branches: int) -> list[int]:
+    if spec.branches is None:
+        return list(range(n_branches))
+    bad = [b for b in spec.branches if b >= n_branches]
+    if bad:
+        raise PlotError(
+            f"plot.branches has {bad[0]}, but the result has branches 0-{n_branches - 1}"
+        )
+    return list(spec.branches)

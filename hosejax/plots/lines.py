@@ -1,0 +1,88 @@
+"""One swept axis: equilibria against the axis (Fig 3.2), with the real parts of the characteristic
+roots beside them in the same branch colours (Figs 3.3-3.5)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from hosejax.plots import common
+
+
+def equilibria(result, path: Path, spec, with_stability: bool) -> Path:
+    (axis,) = result.axes
+    v = result.axis(axis)
+    x = common.read(result, "x_eq")
+    stable = common.read(result, "stable") if with_stability else None
+    branches = common.selected_branches(spec, x.shape[-1])
+    ncols = 2 if with_stability else 1
+    fig, axs = plt.subplots(1, ncols, figsize=(6.2 * ncols, 4.6), squeeze=False)
+    ax = axs[0, 0]
+    for b in branches:
+        c = common.color(b)
+        if stable is None:
+            ax.plot(v, x[:, b], color=c, lw=1.8, label=common.branch_label(b))
+        else:
+            ax.plot(
+                v,
+                np.where(stable[:, b] == 1, x[:, b], np.nan),
+                color=c,
+                lw=2.2,
+                label=f"{common.branch_label(b)}, stable",
+            )
+            ax.plot(
+                v,
+                np.where(stable[:, b] == 0, x[:, b], np.nan),
+                color=c,
+                lw=1.2,
+                ls="--",
+                label=f"{common.branch_label(b)}, unstable",
+            )
+    if "folds" in result.compute:
+        folds = common.read(result, f"fold_{axis}")
+        fx = common.read(result, f"fold_{axis}_x")
+        ok = np.isfinite(folds)
+        ax.plot(folds[ok], fx[ok], "o", ms=7, mfc="none", mec="tab:orange", label="saddle-node")
+    ax.set_xlabel(common.axis_label(axis))
+    ax.set_ylabel("equilibrium $x_0$")
+    ax.set_title("equilibria")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    if result.spacing(axis) == "log":
+        ax.set_xscale("log")
+    if with_stability:
+        ax = axs[0, 1]
+        eig = common.read(result, "eig_re")
+        for b in branches:
+            for m in range(eig.shape[-1]):
+                ax.plot(
+                    v,
+                    eig[:, b, m],
+                    color=common.color(b),
+                    lw=1.6 if m == 0 else 1.0,
+                    ls="-" if m == 0 else ":",
+                    label=f"{common.branch_label(b)}" if m == 0 else None,
+                )
+        ax.axhline(0.0, color="gray", lw=1.0)
+        ax.set_xlabel(common.axis_label(axis))
+        ax.set_ylabel("Re $r$ (both roots)")
+        ax.set_title("linear stability: stable where both Re $r$ < 0")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+        if result.spacing(axis) == "log":
+            ax.set_xscale("log")
+        finite = eig[np.isfinite(eig)]
+        if finite.size:  # keep the zero line readable when roots run far out
+            lo, hi = np.percentile(finite, [1, 99])
+            pad = 0.1 * (hi - lo + 1e-9)
+            ax.set_ylim(min(lo - pad, -pad), max(hi + pad, pad))
+    fig.suptitle(
+        f"{common.title(result, spec, result.attrs.get('name', ''))}\n{common.fixed_text(result)}",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

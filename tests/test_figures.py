@@ -1,0 +1,51 @@
+"""The shipped configs parse, and every figure kind draws (on reduced grids)."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hosejax.cli import main
+from hosejax.plots import PlotError
+from hosejax.sweep.config import load_config
+
+CONFIGS = sorted((Path(__file__).parent.parent / "configs").glob("*.yaml"))
+
+
+def test_every_thesis_figure_has_a_config():
+    names = {p.stem for p in CONFIGS}
+    assert {f"fig3_{k}" for k in range(2, 10)} | {"surface4d"} <= names
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_config_runs_and_plots_on_a_reduced_grid(path, tmp_path, capsys):
+    cfg = load_config(path)
+    assert cfg.size >= (32**4 if cfg.name == "surface4d" else 1000)
+    small = re.sub(r"num: \d+", "num: 9", path.read_text())
+    small = re.sub(r"\noutput:.*", "", small) + f"\noutput: {tmp_path / cfg.name}.h5\n"
+    reduced = tmp_path / path.name
+    reduced.write_text(small)
+    assert main(["sweep", str(reduced), "--quiet"]) == 0
+    assert main(["plot", str(tmp_path / f"{cfg.name}.h5"), "--out", str(tmp_path)]) == 0
+    pngs = [Path(line) for line in capsys.readouterr().out.split() if line.endswith(".png")]
+    assert pngs and all(p.exists() and p.stat().st_size > 10_000 for p in pngs)
+    import matplotlib.image as mpimg
+
+    image = mpimg.imread(pngs[0])
+    assert image.shape[0] > 300 and np.std(image) > 0.01  # not blank
+
+
+def test_plot_branches_out_of_range_is_an_error(tmp_path):
+    from hosejax.plots import plot_result
+    from hosejax.sweep.runner import run_sweep
+    from hosejax.sweep.store import open_result
+
+    path = tmp_path / "b.yaml"
+    path.write_text(
+        "model: tube3\ngrid:\n  u0: {start: 0.1, stop: 1, num: 5}\n  xi: {start: 1, stop: 2, num: 4}\n"
+        f"compute: [equilibria, stability]\nplot: {{branches: [7]}}\noutput: {tmp_path / 'b.h5'}\n"
+    )
+    run_sweep(load_config(path))
+    with open_result(tmp_path / "b.h5") as r, pytest.raises(PlotError, match="plot.branches has 7"):
+        plot_result(r, tmp_path)

@@ -197,8 +197,6 @@ def _cmd_scan(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    import signal
-
     from hosejax.sweep.config import load_config
     from hosejax.sweep.runner import run_sweep
 
@@ -207,23 +205,14 @@ def _cmd_sweep(args) -> int:
     if args.out and out.suffix not in (".h5", ".nc", ".hdf5"):
         raise UsageError(f"--out {args.out}: give a file name ending in .h5")
 
-    def on_term(signum, frame):  # SIGTERM (a scheduler, kill) stops like Ctrl-C: cleanly
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, on_term)
-    # Ctrl-C must interrupt even where the parent started us with SIGINT ignored (background jobs)
-    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        summary = run_sweep(
-            cfg,
-            out,
-            resume=args.resume,
-            force=args.force,
-            progress=not args.quiet and sys.stderr.isatty(),
-        )
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        signal.signal(signal.SIGINT, previous_int)
+    # Ctrl-C and SIGTERM stop the run cleanly between chunks (see run_sweep)
+    summary = run_sweep(
+        cfg,
+        out,
+        resume=args.resume,
+        force=args.force,
+        progress=not args.quiet and sys.stderr.isatty(),
+    )
     if summary.computed_tasks == 0 and summary.status == "complete":
         print(
             f"{summary.path} is already complete; nothing to do (plot it with: hosejax plot {summary.path})"

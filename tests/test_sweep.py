@@ -257,12 +257,13 @@ def test_sigkill_then_resume_gives_identical_data(tmp_path, reference_long):
         np.testing.assert_array_equal(data[k], reference_long[k], err_msg=k)
 
 
-def test_ctrl_c_exits_cleanly_and_says_how_to_resume(tmp_path, reference_long):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_ctrl_c_exits_cleanly_and_says_how_to_resume(tmp_path, reference_long, sig):
     cfg_path = _config(tmp_path, LONG)
     out = tmp_path / "s.h5"
     proc = _start(cfg_path)
     _wait_for_progress(proc, out, minimum=2)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
     assert "--resume" in err and "Traceback" not in err

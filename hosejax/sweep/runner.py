@@ -8,9 +8,12 @@ written (JAX dispatches asynchronously), so computing and writing overlap.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -56,6 +59,36 @@ class SweepSummary:
     points_per_s: float
     compile_s: float
     devices: str
+
+
+class _StopRequest:
+    signal_name: str | None = None
+
+
+@contextlib.contextmanager
+def _stop_between_chunks():
+    """Ctrl-C / SIGTERM ask the run to stop at the next chunk boundary; a second one stops at once.
+
+    (An exception raised by a signal in the middle of an HDF5 call can be swallowed by the library's
+    callbacks, so the first signal only sets a flag that the loop checks.) SIGINT is caught even where
+    the parent started us with it ignored, as background jobs are.
+    """
+    request = _StopRequest()
+    if threading.current_thread() is not threading.main_thread():
+        yield request
+        return
+
+    def handler(signum, frame):
+        if request.signal_name is not None:
+            raise KeyboardInterrupt
+        request.signal_name = signal.Signals(signum).name
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield request
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def plan(cfg: SweepConfig) -> Plan:
@@ -167,12 +200,24 @@ def run_sweep(
             jax.__version__,
         )
 
+    with _stop_between_chunks() as stop_request:
+        return _run_tasks(cfg, out, writer, the_plan, mesh, ndev, described, stop_request, progress)
+
+
+def _run_tasks(
+    cfg, out, writer, the_plan, mesh, ndev, described, stop_request, progress
+) -> SweepSummary:
     t_start = time.perf_counter()
     computed = 0
     skipped = int(writer.done.sum())
     compile_s = 0.0
     grid_s = 0.0
     grid_points = 0
+
+    def check_stop():
+        if stop_request.signal_name is not None:
+            raise KeyboardInterrupt
+
     try:
         fixed = kernels.fixed_params(cfg)
         axes_values = [a.values for a in cfg.axes]
@@ -206,6 +251,7 @@ def run_sweep(
                 computed += 1
                 grid_points += stop - start
                 bar.update(stop - start)
+                check_stop()
             grid_s = time.perf_counter() - t0
             bar.close()
 
@@ -230,6 +276,7 @@ def run_sweep(
                 writer.mark_done(n0 + k)
                 computed += 1
                 bar.update(stop - start)
+                check_stop()
             bar.close()
 
         elapsed = time.perf_counter() - t_start

@@ -76,3 +76,24 @@ def selected_branches(spec, n_branches: int) -> list[int]:
             f"plot.branches has {bad[0]}, but the result has branches 0-{n_branches - 1}"
         )
     return list(spec.branches)
+
+
+def save(fig, path, dpi: int = 120):
+    """Lay out, write and close a figure; returns the path."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
+def style_axis(ax, result, axis: str, ylabel: str, title: str) -> None:
+    """Labels, grid, legend and log scale (for log-spaced axes) of a line panel."""
+    ax.set_xlabel(axis_label(axis))
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    if result.spacing(axis) == "log":
+        ax.set_xscale("log")

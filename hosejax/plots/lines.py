@@ -45,13 +45,7 @@ def equilibria(result, path: Path, spec, with_stability: bool) -> Path:
         fx = common.read(result, f"fold_{axis}_x")
         ok = np.isfinite(folds)
         ax.plot(folds[ok], fx[ok], "o", ms=7, mfc="none", mec="tab:orange", label="saddle-node")
-    ax.set_xlabel(common.axis_label(axis))
-    ax.set_ylabel("equilibrium $x_0$")
-    ax.set_title("equilibria")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    if result.spacing(axis) == "log":
-        ax.set_xscale("log")
+    common.style_axis(ax, result, axis, "equilibrium $x_0$", "equilibria")
     if with_stability:
         ax = axs[0, 1]
         eig = common.read(result, "eig_re")
@@ -66,13 +60,13 @@ def equilibria(result, path: Path, spec, with_stability: bool) -> Path:
                     label=f"{common.branch_label(b)}" if m == 0 else None,
                 )
         ax.axhline(0.0, color="gray", lw=1.0)
-        ax.set_xlabel(common.axis_label(axis))
-        ax.set_ylabel("Re $r$ (both roots)")
-        ax.set_title("linear stability: stable where both Re $r$ < 0")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
-        if result.spacing(axis) == "log":
-            ax.set_xscale("log")
+        common.style_axis(
+            ax,
+            result,
+            axis,
+            "Re $r$ (both roots)",
+            "linear stability: stable where both Re $r$ < 0",
+        )
         finite = eig[np.isfinite(eig)]
         if finite.size:  # keep the zero line readable when roots run far out
             lo, hi = np.percentile(finite, [1, 99])
@@ -82,7 +76,4 @@ def equilibria(result, path: Path, spec, with_stability: bool) -> Path:
         f"{common.title(result, spec, result.attrs.get('name', ''))}\n{common.fixed_text(result)}",
         fontsize=9,
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return common.save(fig, path)

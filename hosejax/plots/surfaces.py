@@ -56,10 +56,7 @@ def equilibrium_surface(result, path: Path, spec) -> Path:
         f"{common.title(result, spec, 'equilibrium surfaces')}\n{common.fixed_text(result)}",
         fontsize=9,
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return common.save(fig, path)
 
 
 def stability_surface(result, path: Path, spec) -> Path:
@@ -111,10 +108,7 @@ def stability_surface(result, path: Path, spec) -> Path:
         "a branch is stable where all its surfaces lie below the gridded plane Re r = 0",
         fontsize=9,
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return common.save(fig, path)
 
 
 def fold_map(result, path: Path, spec) -> Path:
@@ -142,7 +136,4 @@ def fold_map(result, path: Path, spec) -> Path:
     ax.set_title(
         f"{common.title(result, spec, 'folds')}: saddle-node curves along {fold_axis}", fontsize=9
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return common.save(fig, path)

@@ -24,6 +24,7 @@ class Progress:
         self.done = 0
         self.t0 = time.perf_counter()
         self._last = 0.0
+        self._drawn_done = -1
         self._min_interval = min_interval
 
     def update(self, n: int) -> None:
@@ -36,6 +37,7 @@ class Progress:
             self._draw(now)
 
     def _draw(self, now: float) -> None:
+        self._drawn_done = self.done
         elapsed = max(now - self.t0, 1e-9)
         rate = self.done / elapsed
         frac = min(self.done / self.total, 1.0)
@@ -52,6 +54,7 @@ class Progress:
 
     def close(self) -> None:
         if self.enabled:
-            self._draw(time.perf_counter())
+            if self._drawn_done != self.done:
+                self._draw(time.perf_counter())
             self.stream.write("\n")
             self.stream.flush()

@@ -218,13 +218,11 @@ def _cmd_sweep(args) -> int:
             f"{summary.path} is already complete; nothing to do (plot it with: hosejax plot {summary.path})"
         )
         return 0
-    rate = (
-        f"{summary.points_per_s / 1e6:.2f} M points/s" if summary.points_per_s else "no grid chunks"
-    )
+    rate = f", {summary.points_per_s / 1e6:.2f} M points/s" if summary.points_per_s else ""
     resumed = f", {summary.skipped_tasks} chunks kept from before" if summary.skipped_tasks else ""
     print(
-        f"wrote {summary.path}: {summary.points:,} points in {summary.elapsed_s:.1f} s "
-        f"({rate} on {summary.devices}; compile {summary.compile_s:.1f} s{resumed}); "
+        f"wrote {summary.path}: {summary.work} in {summary.elapsed_s:.1f} s "
+        f"(on {summary.devices}{rate}; compile {summary.compile_s:.1f} s{resumed}); "
         f"plot it with: hosejax plot {summary.path}"
     )
     return 0

@@ -11,6 +11,7 @@ config's optional `plot:` block.
 | 2    | + stability             | stability surfaces Re r with the plane Re r = 0 (3.8, 3.9)           |
 | 2    | + folds                 | map of the number of real equilibria with the fold curves            |
 | >= 3 | any                     | 2-D slices: number of stable equilibria, largest stable equilibrium |
+| any  | trajectories            | x(tau) of every initial condition by settled branch (Fig 3.1)        |
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ def _plot_spec(result: Result):
 
 def plot_result(result: Result, outdir: Path) -> list[Path]:
     """Draw the figures that fit `result` into `outdir`; returns the PNG paths written."""
-    from hosejax.plots import lines, slices, surfaces
+    from hosejax.plots import lines, slices, surfaces, trajectories
 
     if not result.complete:
         done, total = result.tasks
@@ -52,6 +53,15 @@ def plot_result(result: Result, outdir: Path) -> list[Path]:
     spec = _plot_spec(result)
     naxes = len(result.axes)
     kind = spec.kind
+    name = str(result.attrs.get("name", result.path.stem))
+    written: list[Path] = []
+    has_grid = any(c in result.compute for c in ("equilibria", "stability"))
+    if "trajectories" in result.compute:
+        main = kind == "trajectories" or not has_grid or naxes == 0
+        target = outdir / (f"{name}.png" if main else f"{name}_trajectories.png")
+        written.append(trajectories.trajectories(result, target, spec))
+        if main:
+            return written
     if kind is None:
         if naxes == 1:
             kind = "equilibria_stability" if "stability" in result.compute else "equilibria"
@@ -60,8 +70,6 @@ def plot_result(result: Result, outdir: Path) -> list[Path]:
         else:
             kind = "slices"
     assert kind in PLOT_KINDS
-    name = str(result.attrs.get("name", result.path.stem))
-    written: list[Path] = []
     if kind in ("equilibria", "equilibria_stability"):
         written.append(
             lines.equilibria(result, outdir / f"{name}.png", spec, kind == "equilibria_stability")

@@ -43,8 +43,9 @@ __all__ = [
 #: models a sweep can run, and the parameters each one has
 MODELS: dict[str, tuple[str, ...]] = {"tube3": PARAMETER_NAMES}
 #: what a sweep can compute
-COMPUTE_KINDS = ("equilibria", "stability", "folds")
+COMPUTE_KINDS = ("equilibria", "stability", "folds", "trajectories")
 PLOT_KINDS = (
+    "trajectories",
     "equilibria",
     "equilibria_stability",
     "equilibrium_surface",
@@ -67,6 +68,51 @@ TOP_KEYS = (
     "chunk",
     "output",
     "plot",
+    "trajectories",
+)
+#: diffrax solvers a trajectories block may name (explicit and implicit ODE solvers)
+SOLVERS = (
+    "Tsit5",
+    "Dopri5",
+    "Dopri8",
+    "Bosh3",
+    "Heun",
+    "Midpoint",
+    "Ralston",
+    "Euler",
+    "ImplicitEuler",
+    "Kvaerno3",
+    "Kvaerno4",
+    "Kvaerno5",
+)
+ADAPTIVE_SOLVERS = (
+    "Tsit5",
+    "Dopri5",
+    "Dopri8",
+    "Bosh3",
+    "Heun",
+    "Midpoint",
+    "Ralston",
+    "Kvaerno3",
+    "Kvaerno4",
+    "Kvaerno5",
+)
+TRAJECTORY_KEYS = (
+    "t0",
+    "t1",
+    "saveat",
+    "x0",
+    "xdot0",
+    "rtol",
+    "atol",
+    "solver",
+    "dt0",
+    "max_steps",
+    "diverge",
+    "diverge_xdot",
+    "singular_tol",
+    "settle_tol",
+    "chunk",
 )
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
 
@@ -101,6 +147,58 @@ class PlotSpec:
 
 
 @dataclasses.dataclass(frozen=True)
+class TrajectorySpec:
+    """The `trajectories:` block: an ensemble of time integrations of (3.38), time tau = t/T."""
+
+    t0: float
+    t1: float
+    saveat: np.ndarray  # the saved times, equally spaced in [t0, t1]
+    x0: np.ndarray  # initial displacements (an axis)
+    xdot0: np.ndarray  # initial velocities dx/dtau (an axis)
+    rtol: float
+    atol: float
+    solver: str
+    dt0: float | None
+    max_steps: int
+    diverge: float  # |x| beyond this: status 1
+    diverge_xdot: float  # |x'| beyond this: status 1
+    singular_tol: float  # (A + 1 + beta Z x)/(A + 1) below this: status 2
+    settle_tol: float  # |x - x_eq| and |x'| below this at t1: settled on that branch
+    chunk: int  # trajectories per kernel call
+
+    @property
+    def n_ic(self) -> int:
+        return len(self.x0) * len(self.xdot0)
+
+    def initial_conditions(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x0, xdot0) of every initial condition, x0 outer, xdot0 inner (the `ic` dimension)."""
+        x0, v0 = np.meshgrid(self.x0, self.xdot0, indexing="ij")
+        return x0.reshape(-1), v0.reshape(-1)
+
+    def semantic(self) -> dict:
+        out = {
+            k: getattr(self, k)
+            for k in (
+                "t0",
+                "t1",
+                "rtol",
+                "atol",
+                "solver",
+                "dt0",
+                "max_steps",
+                "diverge",
+                "diverge_xdot",
+                "singular_tol",
+                "settle_tol",
+                "chunk",
+            )
+        }
+        for k in ("saveat", "x0", "xdot0"):
+            out[k] = hashlib.sha256(np.ascontiguousarray(getattr(self, k)).tobytes()).hexdigest()
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
 class SweepConfig:
     """A validated sweep: everything the engine needs, nothing it has to check again."""
 
@@ -115,6 +213,7 @@ class SweepConfig:
     chunk: int
     output: Path
     plot: PlotSpec
+    trajectories: TrajectorySpec | None = None
     description: str = ""
     source: str = ""  # the YAML text
     path: Path | None = None
@@ -149,6 +248,7 @@ class SweepConfig:
             "fold_samples": self.fold_samples if "folds" in self.compute else None,
             "max_folds": self.max_folds if "folds" in self.compute else None,
             "chunk": self.chunk,
+            "trajectories": self.trajectories.semantic() if self.trajectories else None,
         }
 
     def fingerprint(self) -> str:
@@ -247,8 +347,8 @@ def _mapping(ctx, path, value, allowed: tuple[str, ...] | None = None) -> dict:
     return value
 
 
-def _parse_axis(ctx, name: str, spec) -> Axis:
-    path = ("grid", name)
+def _parse_axis(ctx, name: str, spec, path=None, ordered: bool = True, check: bool = True) -> Axis:
+    path = ("grid", name) if path is None else path
     if isinstance(spec, list):
         spec = {"values": spec}
     spec = _mapping(ctx, path, spec, ("start", "stop", "num", "spacing", "values"))
@@ -262,7 +362,7 @@ def _parse_axis(ctx, name: str, spec) -> Axis:
         if not isinstance(raw, list) or not raw:
             raise ctx.error((*path, "values"), f"expected a non-empty list of numbers, {_got(raw)}")
         values = np.array([_number(ctx, (*path, "values", i), v) for i, v in enumerate(raw)])
-        if len(values) > 1 and not np.all(np.diff(values) > 0):
+        if ordered and len(values) > 1 and not np.all(np.diff(values) > 0):
             raise ctx.error((*path, "values"), "values must be strictly increasing")
         axis = Axis(name, values, "values")
     else:
@@ -275,8 +375,10 @@ def _parse_axis(ctx, name: str, spec) -> Axis:
         spacing = spec.get("spacing", "linear")
         if spacing not in ("linear", "log"):
             raise ctx.error((*path, "spacing"), f"expected 'linear' or 'log', {_got(spacing)}")
-        if num > 1 and not start < stop:
+        if num > 1 and ordered and not start < stop:
             raise ctx.error((*path, "stop"), f"expected stop > start ({start:g}), got {stop:g}")
+        if num > 1 and start == stop:
+            raise ctx.error((*path, "stop"), f"expected stop != start, got {stop:g} twice")
         if num == 1 and start != stop:
             raise ctx.error((*path, "num"), "num: 1 needs start == stop (or use values: [v])")
         if spacing == "log":
@@ -287,11 +389,64 @@ def _parse_axis(ctx, name: str, spec) -> Axis:
             values = np.linspace(start, stop, num)
         values[0], values[-1] = start, stop
         axis = Axis(name, values, spacing)
-    try:
-        check_parameter(name, axis.values)
-    except ParameterError as err:
-        raise ctx.error(path, f"a value leaves the parameter's valid range: {err}") from None
+    if check:
+        try:
+            check_parameter(name, axis.values)
+        except ParameterError as err:
+            raise ctx.error(path, f"a value leaves the parameter's valid range: {err}") from None
     return axis
+
+
+def _positive(ctx, path, value) -> float:
+    out = _number(ctx, path, value)
+    if out <= 0:
+        raise ctx.error(path, f"expected a number > 0, {_got(value)}")
+    return out
+
+
+def _parse_trajectories(ctx, data) -> TrajectorySpec:
+    path = ("trajectories",)
+    block = _mapping(ctx, path, data, TRAJECTORY_KEYS)
+    if "t1" not in block:
+        raise ctx.error(path, "missing key 't1' (the end time, in tau = t/T)")
+    t0 = _number(ctx, (*path, "t0"), block.get("t0", 0.0))
+    t1 = _number(ctx, (*path, "t1"), block["t1"])
+    if not t1 > t0:
+        raise ctx.error((*path, "t1"), f"expected t1 > t0 ({t0:g}), got {t1:g}")
+    saveat_in = _mapping(ctx, (*path, "saveat"), block.get("saveat", {"num": 201}), ("num",))
+    num = _whole(ctx, (*path, "saveat", "num"), saveat_in.get("num", 201), 2)
+    saveat = np.linspace(t0, t1, num)
+    axes = {}
+    for key in ("x0", "xdot0"):
+        spec = block.get(key, {"values": [0.0]})
+        axes[key] = _parse_axis(
+            ctx, key, spec, path=(*path, key), ordered=False, check=False
+        ).values
+    solver = _string(ctx, (*path, "solver"), block.get("solver", "Tsit5"))
+    if solver not in SOLVERS:
+        raise ctx.error(
+            (*path, "solver"), f"unknown solver {solver!r}; the solvers are: {', '.join(SOLVERS)}"
+        )
+    dt0 = _positive(ctx, (*path, "dt0"), block["dt0"]) if "dt0" in block else None
+    if solver not in ADAPTIVE_SOLVERS and dt0 is None:
+        raise ctx.error((*path, "solver"), f"{solver} has no error estimate: give a fixed step dt0")
+    return TrajectorySpec(
+        t0=t0,
+        t1=t1,
+        saveat=saveat,
+        x0=axes["x0"],
+        xdot0=axes["xdot0"],
+        rtol=_positive(ctx, (*path, "rtol"), block.get("rtol", 1e-8)),
+        atol=_positive(ctx, (*path, "atol"), block.get("atol", 1e-8)),
+        solver=solver,
+        dt0=dt0,
+        max_steps=_whole(ctx, (*path, "max_steps"), block.get("max_steps", 16384), 1),
+        diverge=_positive(ctx, (*path, "diverge"), block.get("diverge", 1e3)),
+        diverge_xdot=_positive(ctx, (*path, "diverge_xdot"), block.get("diverge_xdot", 1e4)),
+        singular_tol=_positive(ctx, (*path, "singular_tol"), block.get("singular_tol", 1e-3)),
+        settle_tol=_positive(ctx, (*path, "settle_tol"), block.get("settle_tol", 1e-3)),
+        chunk=_whole(ctx, (*path, "chunk"), block.get("chunk", 1024), 1),
+    )
 
 
 def parse_config(text: str, source: str = "<config>", path: Path | None = None) -> SweepConfig:
@@ -308,7 +463,8 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         raise ConfigError(f"{source}: the file is empty; a config needs at least model and grid")
     data = _mapping(ctx, (), data, TOP_KEYS)
 
-    for key in ("model", "grid"):
+    wants_trajectories = "trajectories" in (data.get("compute") or [])
+    for key in ("model",) if wants_trajectories else ("model", "grid"):
         if key not in data:
             raise ctx.error((), f"missing required key {key!r}")
     model = _string(ctx, ("model",), data["model"])
@@ -338,8 +494,8 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         except ParameterError as err:
             raise ctx.error(("params", key), str(err)) from None
 
-    grid_in = _mapping(ctx, ("grid",), data["grid"])
-    if not grid_in:
+    grid_in = _mapping(ctx, ("grid",), data.get("grid") or {})
+    if not grid_in and not wants_trajectories:
         raise ctx.error(
             ("grid",), "expected at least one axis, e.g. u0: {start: 0.01, stop: 1, num: 100}"
         )
@@ -374,6 +530,15 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
             compute.append(kind)
     if "stability" in compute and "equilibria" not in compute:
         compute.insert(0, "equilibria")  # stability is of the equilibria: store them too
+    trajectories = None
+    if "trajectories" in compute:
+        if "trajectories" not in data:
+            raise ctx.error(
+                ("compute",), "compute includes trajectories: add a trajectories: block with t1"
+            )
+        trajectories = _parse_trajectories(ctx, data["trajectories"])
+    elif "trajectories" in data:
+        raise ctx.error(("trajectories",), "a trajectories block needs trajectories in compute")
 
     fold_axis = None
     if "fold_axis" in data:
@@ -447,6 +612,7 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         chunk=chunk,
         output=output,
         plot=plot,
+        trajectories=trajectories,
         description=description,
         source=text,
         path=path,

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-__all__ = ["flat_range_slabs", "points", "n_chunks", "chunk_range"]
+__all__ = ["flat_range_slabs", "points", "points_at", "n_chunks", "chunk_range"]
 
 
 def flat_range_slabs(shape: tuple[int, ...], start: int, stop: int):
@@ -70,8 +70,15 @@ def flat_range_slabs(shape: tuple[int, ...], start: int, stop: int):
 
 def points(axes_values: list[np.ndarray], start: int, stop: int) -> np.ndarray:
     """The axis values of flat grid points [start, stop), as an array (stop - start, n_axes)."""
+    return points_at(axes_values, np.arange(start, stop))
+
+
+def points_at(axes_values: list[np.ndarray], flat: np.ndarray) -> np.ndarray:
+    """The axis values of the grid points with C-order flat indices `flat`, (len(flat), n_axes)."""
+    if not axes_values:
+        return np.zeros((len(flat), 0))
     shape = tuple(len(v) for v in axes_values)
-    idx = np.unravel_index(np.arange(start, stop), shape)
+    idx = np.unravel_index(flat, shape)
     return np.stack([v[i] for v, i in zip(axes_values, idx, strict=True)], axis=1)
 
 

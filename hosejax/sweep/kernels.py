@@ -235,3 +235,152 @@ def make_fold_kernel(cfg: SweepConfig) -> Callable:
         }
 
     return jax.vmap(one, in_axes=(0, None, None))
+
+
+# ---- trajectories --------------------------------------------------------------------------------
+
+
+def trajectory_variables(cfg: SweepConfig) -> tuple[Variable, ...]:
+    if cfg.trajectories is None:
+        return ()
+    return (
+        Variable(
+            "traj_x", ("time",), np.dtype("f8"), "x(tau) of (3.38); NaN after the solve stopped"
+        ),
+        Variable("traj_xdot", ("time",), np.dtype("f8"), "dx/dtau; NaN after the solve stopped"),
+        Variable(
+            "traj_status",
+            (),
+            np.dtype("i1"),
+            "0 ok, 1 diverged (|x| > bound), 2 singular (A + 1 + beta Z x reached 0), 3 step limit, 4 failed",
+        ),
+        Variable(
+            "traj_settled_branch",
+            (),
+            np.dtype("i1"),
+            "branch of the equilibrium the trajectory settled on by t1, -1 if none",
+        ),
+        Variable(
+            "traj_t_end", (), np.dtype("f8"), "time at which the solve stopped (t1 if it did not)"
+        ),
+    )
+
+
+def make_trajectory_kernel(cfg: SweepConfig) -> Callable:
+    """`kernel(inputs (B, n_axes + 2), fixed)` with inputs = (*axis values, x0, xdot0) per trajectory."""
+    from hosejax.integrate import trajectories
+
+    names = cfg.axis_names
+    settings = trajectories.Settings.from_spec(cfg.trajectories)
+    n = len(names)
+
+    def one(row, fixed):
+        p = _with_values(fixed, names, row[:n])
+        out = trajectories.solve(row[n], row[n + 1], p, settings)
+        return {f"traj_{k}": v for k, v in out.items()}
+
+    return jax.vmap(one, in_axes=(0, None))
+
+
+# ---- task groups ---------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Group:
+    """A family of tasks: chunks of a flattened index space `base_dims`, one kernel for all of them.
+
+    - `grid`: the grid points (equilibria, stability);
+    - `folds`: the lines along the fold axis (the points of the other axes);
+    - `traj`: (grid point, initial condition) pairs.
+    """
+
+    name: str
+    base_dims: tuple[str, ...]
+    base_shape: tuple[int, ...]
+    variables: tuple[Variable, ...]
+    per_task: int
+    unit: str
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.base_shape, dtype=np.int64))
+
+    @property
+    def n_tasks(self) -> int:
+        return max(1, -(-self.size // self.per_task))
+
+    def task_range(self, k: int) -> tuple[int, int]:
+        return k * self.per_task, min(self.size, (k + 1) * self.per_task)
+
+
+def groups(cfg: SweepConfig) -> list[Group]:
+    """The task groups of a sweep, in the order they run."""
+    out = []
+    grid_vars = grid_variables(cfg)
+    if grid_vars:
+        out.append(
+            Group("grid", cfg.axis_names, cfg.shape, grid_vars, min(cfg.chunk, cfg.size), "points")
+        )
+    if "folds" in cfg.compute:
+        others = tuple(a for a in cfg.axes if a.name != cfg.fold_axis)
+        lines = int(np.prod([a.num for a in others], dtype=np.int64))
+        per = max(1, min(lines, cfg.chunk // cfg.fold_samples))
+        out.append(
+            Group(
+                "folds",
+                tuple(a.name for a in others),
+                tuple(a.num for a in others),
+                fold_variables(cfg),
+                per,
+                f"lines along {cfg.fold_axis}",
+            )
+        )
+    if cfg.trajectories is not None:
+        shape = (*cfg.shape, cfg.trajectories.n_ic)
+        total = int(np.prod(shape, dtype=np.int64))
+        out.append(
+            Group(
+                "traj",
+                (*cfg.axis_names, "ic"),
+                shape,
+                trajectory_variables(cfg),
+                min(cfg.trajectories.chunk, total),
+                "trajectories",
+            )
+        )
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class GroupKernel:
+    """How to run a group: `fn(inputs, *statics)` batched over the rows of `inputs(start, stop)`."""
+
+    fn: Callable
+    statics: tuple
+    inputs: Callable[[int, int], np.ndarray]
+
+
+def group_kernel(cfg: SweepConfig, group: Group) -> GroupKernel:
+    from hosejax.sweep.grid import points, points_at
+
+    fixed = fixed_params(cfg)
+    axes_values = [a.values for a in cfg.axes]
+    if group.name == "grid":
+        return GroupKernel(make_grid_kernel(cfg), (fixed,), lambda a, b: points(axes_values, a, b))
+    if group.name == "folds":
+        others = [a.values for a in cfg.axes if a.name != cfg.fold_axis]
+        samples = jnp.asarray(fold_samples(cfg))
+        return GroupKernel(
+            make_fold_kernel(cfg), (samples, fixed), lambda a, b: points(others, a, b)
+        )
+    if group.name == "traj":
+        x0, v0 = cfg.trajectories.initial_conditions()
+
+        def inputs(a, b):
+            idx = np.arange(a, b)
+            point, ic = np.divmod(idx, len(x0))
+            grid = points_at(axes_values, point)
+            return np.concatenate([grid, x0[ic, None], v0[ic, None]], axis=1)
+
+        return GroupKernel(make_trajectory_kernel(cfg), (fixed,), inputs)
+    raise ValueError(f"unknown group {group.name!r}")

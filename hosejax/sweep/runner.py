@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import math
 import signal
 import sys
 import threading
@@ -22,13 +21,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from hosejax import devices as hdev
+from hosejax.params import PARAMETER_INFO
 from hosejax.sweep import kernels
 from hosejax.sweep.config import SweepConfig
-from hosejax.sweep.grid import chunk_range, n_chunks, points
 from hosejax.sweep.progress import Progress
-from hosejax.sweep.store import Layout, ResultError, ResultWriter
+from hosejax.sweep.store import Coordinate, Layout, ResultError, ResultWriter
 
-__all__ = ["SweepError", "SweepInterrupted", "SweepSummary", "run_sweep", "plan"]
+__all__ = ["SweepError", "SweepInterrupted", "SweepSummary", "run_sweep", "layout"]
 
 
 class SweepError(ValueError):
@@ -37,15 +36,6 @@ class SweepError(ValueError):
 
 class SweepInterrupted(Exception):
     """Ctrl-C or SIGTERM: what was written is kept; the message says how to resume."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Plan:
-    grid_chunk: int  # grid points per task
-    n_grid_tasks: int
-    lines: int  # lines along the fold axis (points of the other axes)
-    lines_per_task: int
-    n_fold_tasks: int
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,6 +49,11 @@ class SweepSummary:
     points_per_s: float
     compile_s: float
     devices: str
+    work: str = ""  # what was computed, e.g. "30,000 points, 150 lines along u0"
+
+
+def _describe_work(lay: Layout) -> str:
+    return ", ".join(f"{g.size:,} {g.unit}" for g in lay.groups)
 
 
 class _StopRequest:
@@ -91,27 +86,54 @@ def _stop_between_chunks():
             signal.signal(sig, old)
 
 
-def plan(cfg: SweepConfig) -> Plan:
-    grid_chunk = min(cfg.chunk, cfg.size)
-    n_grid = n_chunks(cfg.size, grid_chunk)
-    if "folds" in cfg.compute:
-        lines = math.prod(a.num for a in cfg.axes if a.name != cfg.fold_axis)
-        lines_per_task = max(1, min(lines, cfg.chunk // cfg.fold_samples))
-        n_fold = n_chunks(lines, lines_per_task)
-    else:
-        lines, lines_per_task, n_fold = 0, 0, 0
-    return Plan(grid_chunk, n_grid, lines, lines_per_task, n_fold)
-
-
 def layout(cfg: SweepConfig) -> Layout:
-    return Layout(
-        axes=tuple((a.name, a.values, a.spacing) for a in cfg.axes),
-        model_dims=dict(kernels.MODEL_SPECS[cfg.model].dims),
-        grid_vars=kernels.grid_variables(cfg),
-        fold_vars=kernels.fold_variables(cfg),
-        fold_axis=cfg.fold_axis,
-        max_folds=cfg.max_folds,
-    )
+    """Coordinates, task groups and fixed variables of a sweep's result file."""
+    spec = kernels.MODEL_SPECS[cfg.model]
+    coords = [
+        Coordinate(
+            a.name,
+            np.asarray(a.values, np.float64),
+            {
+                "long_name": PARAMETER_INFO[a.name][0],
+                "units": PARAMETER_INFO[a.name][1],
+                "spacing": a.spacing,
+            },
+        )
+        for a in cfg.axes
+    ]
+    for dim, n in spec.dims.items():
+        coords.append(
+            Coordinate(dim, np.arange(n, dtype=np.int32), {"long_name": spec.dim_docs[dim]})
+        )
+    statics = []
+    if "folds" in cfg.compute:
+        coords.append(
+            Coordinate(
+                "fold",
+                np.arange(cfg.max_folds, dtype=np.int32),
+                {"long_name": spec.dim_docs["fold"]},
+            )
+        )
+    if cfg.trajectories is not None:
+        tr = cfg.trajectories
+        coords.append(
+            Coordinate(
+                "time",
+                np.asarray(tr.saveat, np.float64),
+                {"long_name": "time tau = t/T of (3.38)", "units": "1"},
+            )
+        )
+        coords.append(
+            Coordinate(
+                "ic",
+                np.arange(tr.n_ic, dtype=np.int32),
+                {"long_name": "initial condition (x0 outer, xdot0 inner)"},
+            )
+        )
+        x0, v0 = tr.initial_conditions()
+        statics.append(("x0", ("ic",), x0, {"long_name": "initial displacement x(t0)"}))
+        statics.append(("xdot0", ("ic",), v0, {"long_name": "initial velocity dx/dtau(t0)"}))
+    return Layout(coords=tuple(coords), groups=tuple(kernels.groups(cfg)), statics=tuple(statics))
 
 
 def _round_up(n: int, k: int) -> int:
@@ -126,17 +148,33 @@ def _padded(block: np.ndarray, size: int) -> np.ndarray:
 
 
 def _compile(fn, mesh, example_args, batched_argnums):
-    """AOT-compile `fn` with the batch axis of `batched_argnums` sharded over the mesh, followed by a
-    separately compiled `kernels.assemble` (stacking in its own computation keeps XLA from recomputing
-    the kernel per stacked element). Returns (run, compile seconds, input shardings)."""
+    """AOT-compile `fn` with the batch axis of `batched_argnums` split over the mesh's devices, followed
+    by a separately compiled `kernels.assemble` (stacking in its own computation keeps XLA from
+    recomputing the kernel per stacked element). Returns (run, compile seconds, input shardings).
+
+    The kernel runs under `shard_map`: every device works on its own slice with no communication.
+    Under plain sharding a vmapped adaptive ODE solve would agree across devices on every step whether
+    any trajectory is still running (measured: 2 devices 3x slower than 1 for small chunks).
+    """
+    from jax.sharding import PartitionSpec
+
     batch = hdev.batch_sharding(mesh)
     rep = hdev.replicated(mesh)
     in_shardings = tuple(batch if i in batched_argnums else rep for i in range(len(example_args)))
+    in_specs = tuple(
+        PartitionSpec("batch") if i in batched_argnums else PartitionSpec()
+        for i in range(len(example_args))
+    )
+    per_device = jax.shard_map(
+        fn, mesh=mesh, in_specs=in_specs, out_specs=PartitionSpec("batch"), check_vma=False
+    )
     t0 = time.perf_counter()
     compiled = (
-        jax.jit(fn, in_shardings=in_shardings, out_shardings=batch).lower(*example_args).compile()
+        jax.jit(per_device, in_shardings=in_shardings, out_shardings=batch)
+        .lower(*example_args)
+        .compile()
     )
-    shapes = jax.eval_shape(fn, *example_args)
+    shapes = compiled.out_info  # (no second trace of the kernel)
     stacker = (
         jax.jit(kernels.assemble, in_shardings=batch, out_shardings=batch).lower(shapes).compile()
     )
@@ -165,7 +203,6 @@ def run_sweep(
     """
     log = log or (lambda msg: print(msg, file=sys.stderr))
     out = Path(out) if out is not None else cfg.output
-    the_plan = plan(cfg)
     lay = layout(cfg)
     devices = list(jax.local_devices() if devices is None else devices)
     mesh = hdev.batch_mesh(devices)
@@ -184,28 +221,28 @@ def run_sweep(
         if writer.status == "complete" and writer.done.all():
             writer.close()
             return SweepSummary(
-                out, "complete", cfg.size, 0, int(writer.done.size), 0.0, 0.0, 0.0, described
+                out,
+                "complete",
+                cfg.size,
+                0,
+                int(writer.done.size),
+                0.0,
+                0.0,
+                0.0,
+                described,
+                _describe_work(lay),
             )
     else:
         if resume and not out.exists():
             log(f"{out} does not exist yet: starting the sweep from the beginning")
-        writer = ResultWriter.create(
-            out,
-            cfg,
-            lay,
-            the_plan.n_grid_tasks,
-            the_plan.n_fold_tasks,
-            the_plan.lines_per_task,
-            described,
-            jax.__version__,
-        )
+        writer = ResultWriter.create(out, cfg, lay, described, jax.__version__)
 
     with _stop_between_chunks() as stop_request:
-        return _run_tasks(cfg, out, writer, the_plan, mesh, ndev, described, stop_request, progress)
+        return _run_tasks(cfg, out, writer, lay, mesh, ndev, described, stop_request, progress)
 
 
 def _run_tasks(
-    cfg, out, writer, the_plan, mesh, ndev, described, stop_request, progress
+    cfg, out, writer, lay, mesh, ndev, described, stop_request, progress
 ) -> SweepSummary:
     t_start = time.perf_counter()
     computed = 0
@@ -219,65 +256,43 @@ def _run_tasks(
             raise KeyboardInterrupt
 
     try:
-        fixed = kernels.fixed_params(cfg)
-        axes_values = [a.values for a in cfg.axes]
-
-        # ---- grid tasks ----
-        pending = [k for k in range(the_plan.n_grid_tasks) if not writer.done[k]]
-        if pending:
-            batch = _round_up(the_plan.grid_chunk, ndev)
-            example = (jnp.zeros((batch, len(cfg.axes))), fixed)
-            kernel, dt, shardings = _compile(kernels.make_grid_kernel(cfg), mesh, example, {0})
+        for group in lay.groups:
+            offset = lay.offsets[group.name]
+            pending = [k for k in range(group.n_tasks) if not writer.done[offset + k]]
+            if not pending:
+                continue
+            gk = kernels.group_kernel(cfg, group)
+            batch = _round_up(group.per_task, ndev)
+            n_cols = gk.inputs(0, 1).shape[1]
+            example = (jnp.zeros((batch, n_cols)), *gk.statics)
+            kernel, dt, shardings = _compile(gk.fn, mesh, example, {0})
             compile_s += dt
-            todo = sum(
-                b - a for a, b in (chunk_range(k, cfg.size, the_plan.grid_chunk) for k in pending)
-            )
-            bar = Progress(todo, "points", enabled=progress)
+            todo = sum(b - a for a, b in (group.task_range(k) for k in pending))
+            bar = Progress(todo, group.unit, enabled=progress)
             t0 = time.perf_counter()
 
-            def dispatch(k):
-                start, stop = chunk_range(k, cfg.size, the_plan.grid_chunk)
-                pts = _padded(points(axes_values, start, stop), batch)
-                return k, start, stop, kernel(jax.device_put(pts, shardings[0]), fixed)
+            def dispatch(k, gk=gk, group=group, batch=batch, kernel=kernel, shardings=shardings):
+                start, stop = group.task_range(k)
+                rows = _padded(gk.inputs(start, stop), batch)
+                return k, start, stop, kernel(jax.device_put(rows, shardings[0]), *gk.statics)
 
             in_flight = dispatch(pending[0])
             for i in range(len(pending)):
                 k, start, stop, result = in_flight
                 if i + 1 < len(pending):
-                    in_flight = dispatch(pending[i + 1])
+                    in_flight = dispatch(
+                        pending[i + 1]
+                    )  # compute the next chunk while writing this one
                 host = {name: np.asarray(v)[: stop - start] for name, v in result.items()}
-                writer.write_grid(start, stop, host)
-                writer.mark_done(k)
-                computed += 1
-                grid_points += stop - start
-                bar.update(stop - start)
-                check_stop()
-            grid_s = time.perf_counter() - t0
-            bar.close()
-
-        # ---- fold tasks ----
-        n0 = the_plan.n_grid_tasks
-        pending = [k for k in range(the_plan.n_fold_tasks) if not writer.done[n0 + k]]
-        if pending:
-            others = [a.values for a in cfg.axes if a.name != cfg.fold_axis]
-            samples = jnp.asarray(kernels.fold_samples(cfg))
-            batch = _round_up(the_plan.lines_per_task, ndev)
-            example = (jnp.zeros((batch, len(others))), samples, fixed)
-            kernel, dt, shardings = _compile(kernels.make_fold_kernel(cfg), mesh, example, {0})
-            compile_s += dt
-            bar = Progress(the_plan.lines, f"lines along {cfg.fold_axis}", enabled=progress)
-            for k in pending:
-                start, stop = chunk_range(k, the_plan.lines, the_plan.lines_per_task)
-                pts = points(others, start, stop) if others else np.zeros((stop - start, 0))
-                result = kernel(jax.device_put(_padded(pts, batch), shardings[0]), samples, fixed)
-                writer.write_folds(
-                    start, stop, {n: np.asarray(v)[: stop - start] for n, v in result.items()}
-                )
-                writer.mark_done(n0 + k)
+                writer.write(group.name, start, stop, host)
+                writer.mark_done(offset + k)
                 computed += 1
                 bar.update(stop - start)
                 check_stop()
             bar.close()
+            if group.name == "grid":
+                grid_s = time.perf_counter() - t0
+                grid_points = todo
 
         elapsed = time.perf_counter() - t_start
         writer.add_timing(elapsed, grid_points, grid_s, compile_s)
@@ -302,5 +317,14 @@ def _run_tasks(
         writer.close()
     pps = grid_points / grid_s if grid_s > 0 else 0.0
     return SweepSummary(
-        out, status, cfg.size, computed, skipped, elapsed, pps, compile_s, described
+        out,
+        status,
+        cfg.size,
+        computed,
+        skipped,
+        elapsed,
+        pps,
+        compile_s,
+        described,
+        _describe_work(lay),
     )

@@ -31,10 +31,8 @@ import h5py
 import numpy as np
 from h5py import h5d, h5p, h5s, h5t
 
-from hosejax.params import PARAMETER_INFO
 from hosejax.sweep.config import SweepConfig
 from hosejax.sweep.grid import flat_range_slabs
-from hosejax.sweep.kernels import MODEL_SPECS, Variable
 
 __all__ = ["ResultWriter", "Result", "open_result", "ResultError", "FORMAT_VERSION"]
 
@@ -78,23 +76,39 @@ def _allocated_dataset(
 
 
 @dataclasses.dataclass(frozen=True)
+class Coordinate:
+    """A dimension with its coordinate values (a netCDF dimension scale)."""
+
+    name: str
+    values: np.ndarray
+    attrs: dict
+
+
+@dataclasses.dataclass(frozen=True)
 class Layout:
-    """Where things go: the axes, the model dims and the variables of each kind."""
+    """Where things go: the coordinates, the task groups and their variables, and fixed variables."""
 
-    axes: tuple[tuple[str, np.ndarray, str], ...]  # (name, values, spacing)
-    model_dims: dict[str, int]
-    grid_vars: tuple[Variable, ...]
-    fold_vars: tuple[Variable, ...]
-    fold_axis: str | None
-    max_folds: int
+    coords: tuple[Coordinate, ...]
+    groups: tuple  # of kernels.Group
+    statics: tuple[
+        tuple[str, tuple[str, ...], np.ndarray, dict], ...
+    ] = ()  # (name, dims, data, attrs)
 
-    @property
-    def shape(self):
-        return tuple(len(v) for _, v, _ in self.axes)
+    def group(self, name: str):
+        return next(g for g in self.groups if g.name == name)
 
     @property
-    def other_axes(self):
-        return tuple(a for a in self.axes if a[0] != self.fold_axis)
+    def offsets(self) -> dict[str, int]:
+        """The first task id of each group (task ids run over all groups, in order)."""
+        out, k = {}, 0
+        for g in self.groups:
+            out[g.name] = k
+            k += g.n_tasks
+        return out
+
+    @property
+    def n_tasks(self) -> int:
+        return sum(g.n_tasks for g in self.groups)
 
 
 class ResultWriter:
@@ -115,9 +129,6 @@ class ResultWriter:
         path: Path,
         cfg: SweepConfig,
         layout: Layout,
-        n_grid_tasks: int,
-        n_fold_tasks: int,
-        lines_per_task: int,
         devices: str,
         jax_version: str,
     ) -> ResultWriter:
@@ -130,13 +141,16 @@ class ResultWriter:
             with h5py.File(tmp, "w", libver="earliest") as f:
                 cls._write_structure(f, cfg, layout)
                 book = f.create_group(_BOOK)
-                _allocated_dataset(book, "task_done", (n_grid_tasks + n_fold_tasks,), np.uint8)
+                _allocated_dataset(book, "task_done", (layout.n_tasks,), np.uint8)
                 book["task_done"][...] = 0
                 book.attrs["fingerprint"] = cfg.fingerprint()
                 book.attrs["semantic"] = json.dumps(cfg.semantic(), sort_keys=True)
-                book.attrs["n_grid_tasks"] = n_grid_tasks
-                book.attrs["n_fold_tasks"] = n_fold_tasks
-                book.attrs["lines_per_task"] = lines_per_task
+                book.attrs["plan"] = json.dumps(
+                    [
+                        {"group": g.name, "tasks": g.n_tasks, "per_task": g.per_task}
+                        for g in layout.groups
+                    ]
+                )
                 book.attrs["format_version"] = FORMAT_VERSION
                 a = f.attrs
                 a["hosejax_version"] = __version__
@@ -168,32 +182,27 @@ class ResultWriter:
 
     @staticmethod
     def _write_structure(f: h5py.File, cfg: SweepConfig, layout: Layout) -> None:
-        spec = MODEL_SPECS[cfg.model]
-        for name, values, spacing in layout.axes:
-            d = f.create_dataset(name, data=np.asarray(values, np.float64))
-            d.make_scale(name)
-            d.attrs["long_name"] = PARAMETER_INFO[name][0]
-            d.attrs["units"] = PARAMETER_INFO[name][1]
-            d.attrs["spacing"] = spacing
-        dims = dict(layout.model_dims)
-        if layout.fold_vars:
-            dims["fold"] = layout.max_folds
-        for dim, n in dims.items():
-            d = f.create_dataset(dim, data=np.arange(n, dtype=np.int32))
-            d.make_scale(dim)
-            d.attrs["long_name"] = spec.dim_docs.get(dim, dim)
-        axis_names = [a[0] for a in layout.axes]
-        other_names = [a[0] for a in layout.other_axes]
-        for var, base in [(v, axis_names) for v in layout.grid_vars] + [
-            (v, other_names) for v in layout.fold_vars
-        ]:
-            shape = tuple(len(f[n]) for n in base) + tuple(dims[d] for d in var.dims)
-            d = _allocated_dataset(f, var.name, shape, var.dtype)
-            for i, dim in enumerate([*base, *var.dims]):
+        for coord in layout.coords:
+            d = f.create_dataset(coord.name, data=coord.values)
+            d.make_scale(coord.name)
+            for k, v in coord.attrs.items():
+                d.attrs[k] = v
+        sizes = {c.name: len(c.values) for c in layout.coords}
+        for g in layout.groups:
+            for var in g.variables:
+                dims = [*g.base_dims, *var.dims]
+                d = _allocated_dataset(f, var.name, tuple(sizes[n] for n in dims), var.dtype)
+                for i, dim in enumerate(dims):
+                    d.dims[i].attach_scale(f[dim])
+                d.attrs["long_name"] = var.long_name
+                if var.units:
+                    d.attrs["units"] = var.units
+        for name, dims, data, attrs in layout.statics:
+            d = f.create_dataset(name, data=data)
+            for i, dim in enumerate(dims):
                 d.dims[i].attach_scale(f[dim])
-            d.attrs["long_name"] = var.long_name
-            if var.units:
-                d.attrs["units"] = var.units
+            for k, v in attrs.items():
+                d.attrs[k] = v
         f.flush()
 
     # -- resume --------------------------------------------------------------------------------
@@ -230,16 +239,11 @@ class ResultWriter:
     def status(self) -> str:
         return str(self.file.attrs["status"])
 
-    def write_grid(self, start: int, stop: int, results: dict[str, np.ndarray]) -> None:
-        self._write(self.layout.grid_vars, self.layout.shape, start, stop, results)
-
-    def write_folds(self, start: int, stop: int, results: dict[str, np.ndarray]) -> None:
-        shape = tuple(len(v) for _, v, _ in self.layout.other_axes)
-        self._write(self.layout.fold_vars, shape, start, stop, results)
-
-    def _write(self, variables, shape, start, stop, results) -> None:
-        slabs = flat_range_slabs(shape, start, stop)
-        for var in variables:
+    def write(self, group_name: str, start: int, stop: int, results: dict[str, np.ndarray]) -> None:
+        """Write the results of flat items [start, stop) of a task group."""
+        group = self.layout.group(group_name)
+        slabs = flat_range_slabs(group.base_shape, start, stop)
+        for var in group.variables:
             data = results[var.name]
             dset = self.file[var.name]
             tail = data.shape[1:]
@@ -307,9 +311,8 @@ class Result:
 
     @property
     def variables(self) -> dict[str, h5py.Dataset]:
-        coords = set(self.axes) | {"branch", "mode", "fold"}
         return {
-            k: v for k, v in self.file.items() if isinstance(v, h5py.Dataset) and k not in coords
+            k: v for k, v in self.file.items() if isinstance(v, h5py.Dataset) and not v.is_scale
         }
 
     def dims(self, name: str) -> list[str]:

@@ -1,0 +1,1 @@
+"""Time integration: trajectory ensembles (diffrax) and variational integrators (thesis §1)."""

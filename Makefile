@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.hosejax-installed
 
-CONFIGS := $(sort $(wildcard configs/fig3_*.yaml)) configs/surface4d.yaml
+CONFIGS := $(sort $(wildcard configs/fig1_*.yaml)) $(sort $(wildcard configs/fig3_*.yaml)) configs/surface4d.yaml
 
 .PHONY: run test bench lint clean
 

@@ -23,6 +23,7 @@ sys.path.insert(0, str(HERE))
 WORKLOADS = {
     "equilibria": "bench_equilibria",
     "trajectories": "bench_trajectories",
+    "variational": "bench_variational",
 }
 
 

@@ -86,29 +86,32 @@ def _as_float64(value):
         return value  # not a number: `check_parameter` reports it with the parameter's name
 
 
-def _describe(name: str) -> str:
-    description, unit, valid, _, _ = PARAMETER_INFO[name]
+def _describe(name: str, info: dict | None = None) -> str:
+    description, unit, valid, _, _ = (info or PARAMETER_INFO)[name]
     return f"{name} ({description}, {unit}) must be {valid}"
 
 
-def check_parameter(name: str, value) -> None:
+def check_parameter(name: str, value, info: dict | None = None) -> None:
     """Raise `ParameterError` unless every element of `value` is valid for parameter `name`.
 
-    Tracers (values inside `jit`/`vmap`) are not checked: validation belongs at the boundary.
+    `info` is a table like `PARAMETER_INFO` (name -> description, unit, valid range as text, lower
+    bound, strict?); the 3-point tube's by default. Tracers (values inside `jit`/`vmap`) are not
+    checked: validation belongs at the boundary.
     """
-    if name not in PARAMETER_INFO:
-        raise ParameterError(
-            f"unknown parameter {name!r}; the parameters are: {', '.join(PARAMETER_NAMES)}"
-        )
+    info = PARAMETER_INFO if info is None else info
+    if name not in info:
+        raise ParameterError(f"unknown parameter {name!r}; the parameters are: {', '.join(info)}")
     if isinstance(value, jax.core.Tracer):
         return
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ParameterError(f"{_describe(name)}; got {value!r}, which is not a number") from None
+        raise ParameterError(
+            f"{_describe(name, info)}; got {value!r}, which is not a number"
+        ) from None
     flat = arr.reshape(-1)
     bad = ~np.isfinite(flat)
-    _, _, _, lower, strict = PARAMETER_INFO[name]
+    _, _, _, lower, strict = info[name]
     if lower is not None:
         with np.errstate(invalid="ignore"):
             bad |= (flat <= lower) if strict else (flat < lower)
@@ -116,7 +119,7 @@ def check_parameter(name: str, value) -> None:
         first = int(np.argmax(bad))
         index = tuple(int(i) for i in np.unravel_index(first, arr.shape))
         where = "" if arr.ndim == 0 else f" (at index {index})"
-        raise ParameterError(f"{_describe(name)}; got {float(flat[first]):g}{where}")
+        raise ParameterError(f"{_describe(name, info)}; got {float(flat[first]):g}{where}")
 
 
 def _check_names(names) -> None:

@@ -15,13 +15,15 @@ CONFIGS = sorted((Path(__file__).parent.parent / "configs").glob("*.yaml"))
 
 def test_every_thesis_figure_has_a_config():
     names = {p.stem for p in CONFIGS}
-    assert {f"fig3_{k}" for k in range(1, 10)} | {"surface4d"} <= names
+    assert {f"fig3_{k}" for k in range(1, 10)} | {f"fig1_{k}" for k in range(1, 7)} | {
+        "surface4d"
+    } <= names
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
 def test_config_runs_and_plots_on_a_reduced_grid(path, tmp_path, capsys):
     cfg = load_config(path)
-    if cfg.trajectories is None:
+    if cfg.model == "tube3" and cfg.trajectories is None:
         assert cfg.size >= (32**4 if cfg.name == "surface4d" else 1000)
     small = re.sub(r"num: \d+", "num: 9", path.read_text())
     small = re.sub(r"\noutput:.*", "", small) + f"\noutput: {tmp_path / cfg.name}.h5\n"

@@ -12,6 +12,7 @@ config's optional `plot:` block.
 | 2    | + folds                 | map of the number of real equilibria with the fold curves            |
 | >= 3 | any                     | 2-D slices: number of stable equilibria, largest stable equilibrium |
 | any  | trajectories            | x(tau) of every initial condition by settled branch (Fig 3.1)        |
+| any  | integrate (§1 models)   | trajectories and energies of the schemes (Figs 1.1-1.6)              |
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ def _plot_spec(result: Result):
 
 def plot_result(result: Result, outdir: Path) -> list[Path]:
     """Draw the figures that fit `result` into `outdir`; returns the PNG paths written."""
-    from hosejax.plots import lines, slices, surfaces, trajectories
+    from hosejax.plots import lines, slices, surfaces, trajectories, vi
 
     if not result.complete:
         done, total = result.tasks
@@ -55,6 +56,8 @@ def plot_result(result: Result, outdir: Path) -> list[Path]:
     kind = spec.kind
     name = str(result.attrs.get("name", result.path.stem))
     written: list[Path] = []
+    if "integrate" in result.compute:
+        return [vi.figure(result, outdir / f"{name}.png", spec, kind or "vi")]
     has_grid = any(c in result.compute for c in ("equilibria", "stability"))
     if "trajectories" in result.compute:
         main = kind == "trajectories" or not has_grid or naxes == 0

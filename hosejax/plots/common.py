@@ -38,7 +38,10 @@ def color(branch: int) -> str:
 
 
 def axis_label(name: str) -> str:
-    unit = PARAMETER_INFO.get(name, ("", "", "", None, False))[1]
+    from hosejax.models.registry import MODELS
+
+    tables = [PARAMETER_INFO] + [m.parameters for m in MODELS.values()]
+    unit = next((t[name][1] for t in tables if name in t), "")
     symbol = SYMBOLS.get(name, name)
     return f"{symbol} [{unit}]" if unit and unit != "1" else symbol
 

@@ -20,13 +20,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from hosejax.params import (
-    PARAMETER_INFO,
-    PARAMETER_NAMES,
-    THESIS_DEFAULTS,
-    ParameterError,
-    check_parameter,
-)
+from hosejax.models.registry import MODELS
+from hosejax.params import PARAMETER_INFO, ParameterError
 
 __all__ = [
     "ConfigError",
@@ -40,11 +35,31 @@ __all__ = [
     "DEFAULT_CHUNK",
 ]
 
-#: models a sweep can run, and the parameters each one has
-MODELS: dict[str, tuple[str, ...]] = {"tube3": PARAMETER_NAMES}
-#: what a sweep can compute
-COMPUTE_KINDS = ("equilibria", "stability", "folds", "trajectories")
+#: what a sweep can compute (which kinds a model allows: hosejax.models.registry)
+COMPUTE_KINDS = ("equilibria", "stability", "folds", "trajectories", "integrate")
+#: the time-stepping schemes of thesis §1, per model
+SCHEMES = {
+    "oscillator": ("variational", "euler", "rk4", "del", "midpoint", "trapezoid"),
+    "circle": ("polar", "euler", "rk4", "del", "midpoint", "trapezoid"),
+}
+DEFAULT_SCHEMES = {"oscillator": ("variational", "euler"), "circle": ("polar", "rk4")}
+INTEGRATE_KEYS = (
+    "h",
+    "steps",
+    "save_every",
+    "schemes",
+    "x0",
+    "v0",
+    "theta0",
+    "omega0",
+    "tol",
+    "max_iterations",
+    "rolling_window",
+)
 PLOT_KINDS = (
+    "vi",
+    "vi_trajectory",
+    "vi_energy",
     "trajectories",
     "equilibria",
     "equilibria_stability",
@@ -69,6 +84,7 @@ TOP_KEYS = (
     "output",
     "plot",
     "trajectories",
+    "integrate",
 )
 #: diffrax solvers a trajectories block may name (explicit and implicit ODE solvers)
 SOLVERS = (
@@ -199,6 +215,30 @@ class TrajectorySpec:
 
 
 @dataclasses.dataclass(frozen=True)
+class IntegrateSpec:
+    """The `integrate:` block of a §1 model: fixed-step schemes from one initial condition."""
+
+    h: float
+    steps: int
+    save_every: int
+    schemes: tuple[str, ...]
+    x0: float  # oscillator: position; circle: unused
+    v0: float  # oscillator: velocity
+    theta0: float  # circle: angle of the start (x, y) = (cos theta0, sin theta0)
+    omega0: float  # circle: angular velocity at the start
+    tol: float  # Newton tolerance of the general stepper
+    max_iterations: int
+    rolling_window: int  # for the energy plots (Fig 1.6b: 100)
+
+    @property
+    def saved(self) -> int:
+        return self.steps // self.save_every + 1
+
+    def semantic(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True)
 class SweepConfig:
     """A validated sweep: everything the engine needs, nothing it has to check again."""
 
@@ -214,6 +254,7 @@ class SweepConfig:
     output: Path
     plot: PlotSpec
     trajectories: TrajectorySpec | None = None
+    integrate: IntegrateSpec | None = None
     description: str = ""
     source: str = ""  # the YAML text
     path: Path | None = None
@@ -249,6 +290,7 @@ class SweepConfig:
             "max_folds": self.max_folds if "folds" in self.compute else None,
             "chunk": self.chunk,
             "trajectories": self.trajectories.semantic() if self.trajectories else None,
+            "integrate": self.integrate.semantic() if self.integrate else None,
         }
 
     def fingerprint(self) -> str:
@@ -347,7 +389,7 @@ def _mapping(ctx, path, value, allowed: tuple[str, ...] | None = None) -> dict:
     return value
 
 
-def _parse_axis(ctx, name: str, spec, path=None, ordered: bool = True, check: bool = True) -> Axis:
+def _parse_axis(ctx, name: str, spec, path=None, ordered: bool = True, check=None) -> Axis:
     path = ("grid", name) if path is None else path
     if isinstance(spec, list):
         spec = {"values": spec}
@@ -389,9 +431,9 @@ def _parse_axis(ctx, name: str, spec, path=None, ordered: bool = True, check: bo
             values = np.linspace(start, stop, num)
         values[0], values[-1] = start, stop
         axis = Axis(name, values, spacing)
-    if check:
+    if check is not None:
         try:
-            check_parameter(name, axis.values)
+            check(name, axis.values)
         except ParameterError as err:
             raise ctx.error(path, f"a value leaves the parameter's valid range: {err}") from None
     return axis
@@ -402,6 +444,51 @@ def _positive(ctx, path, value) -> float:
     if out <= 0:
         raise ctx.error(path, f"expected a number > 0, {_got(value)}")
     return out
+
+
+def _parse_integrate(ctx, data, model: str) -> IntegrateSpec:
+    path = ("integrate",)
+    block = _mapping(ctx, path, data, INTEGRATE_KEYS)
+    for key in ("h", "steps"):
+        if key not in block:
+            raise ctx.error(path, f"missing key {key!r} (the step size and the number of steps)")
+    steps = _whole(ctx, (*path, "steps"), block["steps"], 1)
+    save_every = _whole(ctx, (*path, "save_every"), block.get("save_every", 1), 1)
+    if steps % save_every:
+        raise ctx.error((*path, "save_every"), f"must divide steps ({steps}), got {save_every}")
+    schemes_in = block.get("schemes", list(DEFAULT_SCHEMES[model]))
+    if isinstance(schemes_in, str):
+        schemes_in = [schemes_in]
+    if not isinstance(schemes_in, list) or not schemes_in:
+        raise ctx.error((*path, "schemes"), f"expected a list of scheme names, {_got(schemes_in)}")
+    schemes = []
+    for i, name in enumerate(schemes_in):
+        if name not in SCHEMES[model]:
+            raise ctx.error(
+                (*path, "schemes", i),
+                f"unknown scheme {name!r} for {model}; the schemes are: {', '.join(SCHEMES[model])}",
+            )
+        if name not in schemes:
+            schemes.append(name)
+    allowed_ic = ("x0", "v0") if model == "oscillator" else ("theta0", "omega0")
+    for key in ("x0", "v0", "theta0", "omega0"):
+        if key in block and key not in allowed_ic:
+            raise ctx.error(
+                (*path, key), f"not an initial condition of {model}; use {' and '.join(allowed_ic)}"
+            )
+    return IntegrateSpec(
+        h=_positive(ctx, (*path, "h"), block["h"]),
+        steps=steps,
+        save_every=save_every,
+        schemes=tuple(schemes),
+        x0=_number(ctx, (*path, "x0"), block.get("x0", 0.0)),
+        v0=_number(ctx, (*path, "v0"), block.get("v0", 1.0)),
+        theta0=_number(ctx, (*path, "theta0"), block.get("theta0", 0.0)),
+        omega0=_number(ctx, (*path, "omega0"), block.get("omega0", 1.0)),
+        tol=_positive(ctx, (*path, "tol"), block.get("tol", 1e-12)),
+        max_iterations=_whole(ctx, (*path, "max_iterations"), block.get("max_iterations", 20), 1),
+        rolling_window=_whole(ctx, (*path, "rolling_window"), block.get("rolling_window", 100), 1),
+    )
 
 
 def _parse_trajectories(ctx, data) -> TrajectorySpec:
@@ -419,9 +506,7 @@ def _parse_trajectories(ctx, data) -> TrajectorySpec:
     axes = {}
     for key in ("x0", "xdot0"):
         spec = block.get(key, {"values": [0.0]})
-        axes[key] = _parse_axis(
-            ctx, key, spec, path=(*path, key), ordered=False, check=False
-        ).values
+        axes[key] = _parse_axis(ctx, key, spec, path=(*path, key), ordered=False).values
     solver = _string(ctx, (*path, "solver"), block.get("solver", "Tsit5"))
     if solver not in SOLVERS:
         raise ctx.error(
@@ -463,14 +548,16 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         raise ConfigError(f"{source}: the file is empty; a config needs at least model and grid")
     data = _mapping(ctx, (), data, TOP_KEYS)
 
-    wants_trajectories = "trajectories" in (data.get("compute") or [])
-    for key in ("model",) if wants_trajectories else ("model", "grid"):
-        if key not in data:
-            raise ctx.error((), f"missing required key {key!r}")
+    if "model" not in data:
+        raise ctx.error((), "missing required key 'model'")
     model = _string(ctx, ("model",), data["model"])
     if model not in MODELS:
         raise ctx.error(("model",), f"unknown model {model!r}; the models are: {', '.join(MODELS)}")
-    names = MODELS[model]
+    info = MODELS[model]
+    names = info.names
+    grid_optional = model != "tube3" or "trajectories" in (data.get("compute") or [])
+    if "grid" not in data and not grid_optional:
+        raise ctx.error((), "missing required key 'grid'")
 
     default_name = Path(source).stem if path is not None else "sweep"
     name = _string(ctx, ("name",), data["name"]) if "name" in data else default_name
@@ -490,12 +577,12 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
             )
         fixed[key] = _number(ctx, ("params", key), value)
         try:
-            check_parameter(key, fixed[key])
+            info.check(key, fixed[key])
         except ParameterError as err:
             raise ctx.error(("params", key), str(err)) from None
 
     grid_in = _mapping(ctx, ("grid",), data.get("grid") or {})
-    if not grid_in and not wants_trajectories:
+    if not grid_in and not grid_optional:
         raise ctx.error(
             ("grid",), "expected at least one axis, e.g. u0: {start: 0.01, stop: 1, num: 100}"
         )
@@ -510,10 +597,10 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
             raise ctx.error(
                 ("grid", key), f"{key} is also fixed under params; keep only one of the two"
             )
-        axes.append(_parse_axis(ctx, key, spec))
+        axes.append(_parse_axis(ctx, key, spec, check=info.check))
     axis_names = tuple(a.name for a in axes)
 
-    compute_in = data.get("compute", ["equilibria", "stability"])
+    compute_in = data.get("compute", list(info.default_compute))
     if isinstance(compute_in, str):
         compute_in = [compute_in]
     if not isinstance(compute_in, list) or not compute_in:
@@ -522,9 +609,10 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         )
     compute = []
     for i, kind in enumerate(compute_in):
-        if kind not in COMPUTE_KINDS:
+        if kind not in info.compute:
             raise ctx.error(
-                ("compute", i), f"unknown kind {kind!r}; the kinds are: {', '.join(COMPUTE_KINDS)}"
+                ("compute", i),
+                f"unknown kind {kind!r} for {model}; the kinds are: {', '.join(info.compute)}",
             )
         if kind not in compute:
             compute.append(kind)
@@ -539,6 +627,18 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         trajectories = _parse_trajectories(ctx, data["trajectories"])
     elif "trajectories" in data:
         raise ctx.error(("trajectories",), "a trajectories block needs trajectories in compute")
+    integrate = None
+    if "integrate" in compute:
+        if "integrate" not in data:
+            raise ctx.error(
+                ("compute",), "compute includes integrate: add an integrate: block with h and steps"
+            )
+        integrate = _parse_integrate(ctx, data["integrate"], model)
+    elif "integrate" in data:
+        raise ctx.error(
+            ("integrate",),
+            f"an integrate block is for the models oscillator and circle, not {model}",
+        )
 
     fold_axis = None
     if "fold_axis" in data:
@@ -598,7 +698,7 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         title = _string(ctx, ("plot", "title"), plot_in["title"]) if "title" in plot_in else None
         plot = PlotSpec(kind, branches, title)
 
-    params = {k: float(THESIS_DEFAULTS[k]) for k in names if k not in axis_names}
+    params = {k: float(info.defaults[k]) for k in names if k not in axis_names}
     params.update(fixed)
     return SweepConfig(
         name=name,
@@ -613,6 +713,7 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         output=output,
         plot=plot,
         trajectories=trajectories,
+        integrate=integrate,
         description=description,
         source=text,
         path=path,

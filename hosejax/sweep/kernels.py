@@ -22,7 +22,7 @@ from hosejax.analysis import events
 from hosejax.analysis.polynomial import cubic_discriminant
 from hosejax.columns import stack_columns
 from hosejax.models import tube3
-from hosejax.params import PARAMETER_INFO, PARAMETER_NAMES, Tube3Params
+from hosejax.params import PARAMETER_INFO, Tube3Params
 from hosejax.sweep.config import SweepConfig
 
 __all__ = [
@@ -107,9 +107,12 @@ TUBE3 = ModelSpec(
 )
 
 MODEL_SPECS: dict[str, ModelSpec] = {"tube3": TUBE3}
+FOLD_DOC = TUBE3.dim_docs["fold"]
 
 
 def grid_variables(cfg: SweepConfig) -> tuple[Variable, ...]:
+    if cfg.model not in MODEL_SPECS:
+        return ()
     spec = MODEL_SPECS[cfg.model]
     out: list[Variable] = []
     for kind in ("equilibria", "stability"):
@@ -146,12 +149,15 @@ def fold_variables(cfg: SweepConfig) -> tuple[Variable, ...]:
     )
 
 
-def fixed_params(cfg: SweepConfig) -> Tube3Params:
+def fixed_params(cfg: SweepConfig):
     """The fixed parameters as a pytree; swept ones hold their first value (replaced per point)."""
+    from hosejax.models.registry import MODELS
+
+    info = MODELS[cfg.model]
     values = dict(cfg.params)
     for axis in cfg.axes:
         values[axis.name] = float(axis.values[0])
-    return MODEL_SPECS[cfg.model].params_class(**{k: values[k] for k in PARAMETER_NAMES})
+    return info.params_class(**{k: values[k] for k in info.names})
 
 
 def _with_values(p, names, values):
@@ -335,6 +341,19 @@ def groups(cfg: SweepConfig) -> list[Group]:
                 f"lines along {cfg.fold_axis}",
             )
         )
+    if cfg.integrate is not None:
+        from hosejax.sweep import vi_kernels
+
+        out.append(
+            Group(
+                "vi",
+                cfg.axis_names,
+                cfg.shape,
+                vi_kernels.variables(cfg),
+                vi_kernels.per_task(cfg),
+                "parameter points",
+            )
+        )
     if cfg.trajectories is not None:
         shape = (*cfg.shape, cfg.trajectories.n_ic)
         total = int(np.prod(shape, dtype=np.int64))
@@ -372,6 +391,12 @@ def group_kernel(cfg: SweepConfig, group: Group) -> GroupKernel:
         samples = jnp.asarray(fold_samples(cfg))
         return GroupKernel(
             make_fold_kernel(cfg), (samples, fixed), lambda a, b: points(others, a, b)
+        )
+    if group.name == "vi":
+        from hosejax.sweep import vi_kernels
+
+        return GroupKernel(
+            vi_kernels.make_kernel(cfg), (fixed,), lambda a, b: points(axes_values, a, b)
         )
     if group.name == "traj":
         x0, v0 = cfg.trajectories.initial_conditions()

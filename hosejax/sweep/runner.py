@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hosejax import devices as hdev
-from hosejax.params import PARAMETER_INFO
+from hosejax.models.registry import MODELS
 from hosejax.sweep import kernels
 from hosejax.sweep.config import SweepConfig
 from hosejax.sweep.progress import Progress
@@ -88,30 +88,30 @@ def _stop_between_chunks():
 
 def layout(cfg: SweepConfig) -> Layout:
     """Coordinates, task groups and fixed variables of a sweep's result file."""
-    spec = kernels.MODEL_SPECS[cfg.model]
+    info = MODELS[cfg.model]
     coords = [
         Coordinate(
             a.name,
             np.asarray(a.values, np.float64),
             {
-                "long_name": PARAMETER_INFO[a.name][0],
-                "units": PARAMETER_INFO[a.name][1],
+                "long_name": info.parameters[a.name][0],
+                "units": info.parameters[a.name][1],
                 "spacing": a.spacing,
             },
         )
         for a in cfg.axes
     ]
-    for dim, n in spec.dims.items():
-        coords.append(
-            Coordinate(dim, np.arange(n, dtype=np.int32), {"long_name": spec.dim_docs[dim]})
-        )
     statics = []
+    spec = kernels.MODEL_SPECS.get(cfg.model)
+    if spec is not None and kernels.grid_variables(cfg):
+        for dim, n in spec.dims.items():
+            coords.append(
+                Coordinate(dim, np.arange(n, dtype=np.int32), {"long_name": spec.dim_docs[dim]})
+            )
     if "folds" in cfg.compute:
         coords.append(
             Coordinate(
-                "fold",
-                np.arange(cfg.max_folds, dtype=np.int32),
-                {"long_name": spec.dim_docs["fold"]},
+                "fold", np.arange(cfg.max_folds, dtype=np.int32), {"long_name": kernels.FOLD_DOC}
             )
         )
     if cfg.trajectories is not None:
@@ -133,6 +133,22 @@ def layout(cfg: SweepConfig) -> Layout:
         x0, v0 = tr.initial_conditions()
         statics.append(("x0", ("ic",), x0, {"long_name": "initial displacement x(t0)"}))
         statics.append(("xdot0", ("ic",), v0, {"long_name": "initial velocity dx/dtau(t0)"}))
+    if cfg.integrate is not None:
+        it = cfg.integrate
+        steps = np.arange(0, it.steps + 1, it.save_every, dtype=np.int64)
+        coords.append(
+            Coordinate(
+                "scheme",
+                np.array(it.schemes, dtype=object),
+                {"long_name": "time-stepping scheme (see the README)"},
+            )
+        )
+        coords.append(
+            Coordinate("step", steps, {"long_name": "step index n (kept every save_every)"})
+        )
+        statics.append(
+            ("time", ("step",), steps * it.h, {"long_name": "time t = n h", "units": "s"})
+        )
     return Layout(coords=tuple(coords), groups=tuple(kernels.groups(cfg)), statics=tuple(statics))
 
 

@@ -183,7 +183,10 @@ class ResultWriter:
     @staticmethod
     def _write_structure(f: h5py.File, cfg: SweepConfig, layout: Layout) -> None:
         for coord in layout.coords:
-            d = f.create_dataset(coord.name, data=coord.values)
+            values = coord.values
+            if values.dtype == object:  # labels (e.g. scheme names): variable-length UTF-8 strings
+                values = np.array(values, dtype=h5py.string_dtype())
+            d = f.create_dataset(coord.name, data=values)
             d.make_scale(coord.name)
             for k, v in coord.attrs.items():
                 d.attrs[k] = v

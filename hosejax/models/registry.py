@@ -1,0 +1,77 @@
+"""The models a sweep can run: their parameters (with units and valid ranges), defaults, parameter
+pytree and what can be computed for them. Configs and the CLI look models up here."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from hosejax.params import PARAMETER_INFO, THESIS_DEFAULTS, Tube3Params, check_parameter
+
+__all__ = ["ModelInfo", "MODELS", "get"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelInfo:
+    name: str
+    description: str
+    params_class: type
+    parameters: dict  # name -> (description, unit, valid range as text, lower bound, strict?)
+    defaults: dict[str, float]
+    compute: tuple[str, ...]  # what a sweep may compute
+    default_compute: tuple[str, ...]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.parameters)
+
+    def check(self, name: str, value) -> None:
+        check_parameter(name, value, self.parameters)
+
+
+def _vi_models() -> dict[str, ModelInfo]:
+    from hosejax.models.circle import CircleParams
+    from hosejax.models.oscillator import OscillatorParams
+
+    oscillator = ModelInfo(
+        name="oscillator",
+        description="harmonic oscillator (1.16), the variational integrators of thesis §1",
+        params_class=OscillatorParams,
+        parameters={
+            "m": ("mass", "kg", "> 0", 0.0, True),
+            "k": ("spring constant", "N/m", "> 0", 0.0, True),
+        },
+        defaults={"m": 1.0, "k": 1.0},
+        compute=("integrate",),
+        default_compute=("integrate",),
+    )
+    circle = ModelInfo(
+        name="circle",
+        description="particle on the unit circle in the potential k/2((x-L)^2+y^2), thesis §1.1.1",
+        params_class=CircleParams,
+        parameters={
+            "m": ("mass", "kg", "> 0", 0.0, True),
+            "k": ("spring constant", "N/m", ">= 0", 0.0, False),
+            "L": ("centre of the potential on the x axis", "m", "any finite value", None, False),
+        },
+        defaults={"m": 1.0, "k": 1.0, "L": 0.0},
+        compute=("integrate",),
+        default_compute=("integrate",),
+    )
+    return {"oscillator": oscillator, "circle": circle}
+
+
+TUBE3 = ModelInfo(
+    name="tube3",
+    description="the 3-point stretching tube (3.38)",
+    params_class=Tube3Params,
+    parameters=PARAMETER_INFO,
+    defaults=THESIS_DEFAULTS,
+    compute=("equilibria", "stability", "folds", "trajectories"),
+    default_compute=("equilibria", "stability"),
+)
+
+MODELS: dict[str, ModelInfo] = {"tube3": TUBE3, **_vi_models()}
+
+
+def get(name: str) -> ModelInfo:
+    return MODELS[name]

@@ -218,7 +218,8 @@ def _cmd_sweep(args) -> int:
             f"{summary.path} is already complete; nothing to do (plot it with: hosejax plot {summary.path})"
         )
         return 0
-    rate = f", {summary.points_per_s / 1e6:.2f} M points/s" if summary.points_per_s else ""
+    big = summary.points >= 10_000 and summary.points_per_s > 0
+    rate = f", {summary.points_per_s / 1e6:.2f} M points/s" if big else ""
     resumed = f", {summary.skipped_tasks} chunks kept from before" if summary.skipped_tasks else ""
     print(
         f"wrote {summary.path}: {summary.work} in {summary.elapsed_s:.1f} s "

@@ -53,7 +53,17 @@ class SweepSummary:
 
 
 def _describe_work(lay: Layout) -> str:
-    return ", ".join(f"{g.size:,} {g.unit}" for g in lay.groups)
+    def one(g):
+        unit = g.unit
+        if g.size == 1:  # "1 point", "1 line along u0", "1 trajectory", "1 parameter point"
+            unit = (
+                unit.replace("points", "point")
+                .replace("lines", "line")
+                .replace("trajectories", "trajectory")
+            )
+        return f"{g.size:,} {unit}"
+
+    return ", ".join(one(g) for g in lay.groups)
 
 
 class _StopRequest:

@@ -5,7 +5,8 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.hosejax-installed
 
-CONFIGS := $(sort $(wildcard configs/fig1_*.yaml)) $(sort $(wildcard configs/fig3_*.yaml)) configs/surface4d.yaml
+CONFIGS := $(sort $(wildcard configs/fig1_*.yaml)) $(sort $(wildcard configs/fig3_*.yaml)) configs/surface4d.yaml \
+           configs/mpoint_refinement.yaml
 
 .PHONY: run test bench lint clean
 
@@ -17,7 +18,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install -e '.[test]'
 	touch $(STAMP)
 
-## The main job: every figure config -> sweeps/<name>.h5 -> sweeps/<name>*.png (about a minute on 2 cores).
+## The main job: every figure config -> sweeps/<name>.h5 -> sweeps/<name>*.png (a few minutes on 2 cores).
 run: $(STAMP)
 	@for config in $(CONFIGS); do \
 	  name=$$(basename $$config .yaml); \

@@ -22,6 +22,7 @@ sys.path.insert(0, str(HERE))
 #: workload name -> module in benchmarks/ with run(quick: bool) -> dict
 WORKLOADS = {
     "equilibria": "bench_equilibria",
+    "mpoint": "bench_mpoint",
     "trajectories": "bench_trajectories",
     "variational": "bench_variational",
 }

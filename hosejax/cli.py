@@ -61,6 +61,63 @@ def _add_parameter_flags(parser: argparse.ArgumentParser) -> None:
         )
 
 
+def _add_model_flags(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("model (default tube3; mpoint is the m-point tube of §4)")
+    group.add_argument("--model", choices=("tube3", "mpoint"), default="tube3")
+    group.add_argument(
+        "--n-segments",
+        type=_count,
+        default=None,
+        metavar="N",
+        help="mpoint: number of segments (>= 2; N - 1 dofs)",
+    )
+    group.add_argument(
+        "--mu-closure",
+        choices=("uniform", "momentum"),
+        default="uniform",
+        help="mpoint: pressure multipliers (default uniform)",
+    )
+    group.add_argument(
+        "--starts",
+        type=_count,
+        default=256,
+        metavar="S",
+        help="mpoint: Newton starts in the search box (default 256)",
+    )
+    group.add_argument(
+        "--box",
+        type=_number,
+        default=12.0,
+        metavar="B",
+        help="mpoint: search equilibria with |x_i| <= B (default 12)",
+    )
+    group.add_argument(
+        "--max-roots",
+        type=_count,
+        default=64,
+        metavar="K",
+        help="mpoint: report at most K equilibria (default 64)",
+    )
+
+
+def _mpoint_from_args(args):
+    from hosejax.analysis.roots import Search
+    from hosejax.models.mpoint import MPoint
+
+    if args.n_segments is None:
+        raise UsageError("--model mpoint needs --n-segments N (a whole number >= 2)")
+    if args.n_segments < 2:
+        raise UsageError(f"--n-segments must be at least 2 (got {args.n_segments})")
+    if args.starts < 1 or args.max_roots < 1:
+        raise UsageError("--starts and --max-roots must be at least 1")
+    if not (math.isfinite(args.box) and args.box > 0):
+        raise UsageError(f"--box must be a positive number (got {args.box})")
+    if args.n_segments - 1 > 44:
+        raise UsageError("--n-segments above 45 needs more Halton bases than hosejax has")
+    search = Search(box=args.box, starts=args.starts, max_roots=args.max_roots)
+    return MPoint(args.n_segments, args.mu_closure), search
+
+
 def _params_from_args(args, exclude: str | None = None):
     from hosejax.params import Tube3Params
 
@@ -124,12 +181,76 @@ def _point_result(p) -> dict:
     return {"model": "tube3", "params": p.to_dict(), "equilibria": rows}
 
 
+def _mpoint_point_result(model, search, p) -> dict:
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from hosejax.models import mpoint
+
+    starts = jnp.asarray(search.start_points(model.dof))
+    a = jax.tree.map(np.asarray, jax.jit(lambda q: mpoint.analyze(model, q, starts, search))(p))
+    rows = []
+    for b in range(len(a["x"])):
+        if a["stable"][b] < 0:
+            continue
+        rows.append(
+            {
+                "x": [float(v) for v in a["x"][b]],
+                "branch": b,
+                "stable": bool(a["stable"][b] == 1),
+                "residual": float(a["residual"][b]),
+                "eigenvalues": [
+                    [_json_number(a["eig_re"][b, m]), _json_number(a["eig_im"][b, m])]
+                    for m in range(a["eig_re"].shape[1])
+                ],
+            }
+        )
+    rows.sort(key=lambda r: (r["x"], r["branch"]))
+    return {
+        "model": "mpoint",
+        "n_segments": model.n_segments,
+        "mu_closure": model.mu_closure,
+        "params": p.to_dict(),
+        "search": {
+            "box": search.box,
+            "starts": search.starts,
+            "converged": int(a["converged"]),
+            "found": int(a["count"]),
+            "reported": len(rows),
+        },
+        "equilibria": rows,
+    }
+
+
 def _params_line(params: dict, skip: str | None = None) -> str:
     return " ".join(f"{k}={v:g}" for k, v in params.items() if k != skip)
 
 
 def _cmd_point(args) -> int:
     p = _params_from_args(args)
+    if args.model == "mpoint":
+        model, search = _mpoint_from_args(args)
+        result = _mpoint_point_result(model, search, p)
+        if args.json:
+            print(json.dumps(result))
+            return 0
+        found = result["search"]
+        print(
+            f"{model.n_segments}-segment tube (4.9), mu closure {model.mu_closure}: equilibria in "
+            f"|x_i| <= {search.box:g} and their stability ({found['found']} found, "
+            f"{found['converged']} of {search.starts + 1} Newton starts converged)"
+        )
+        print(f"parameters: {_params_line(result['params'])}")
+        for row in result["equilibria"]:
+            lead = max(row["eigenvalues"], key=lambda e: -math.inf if e[0] is None else e[0])
+            xs = ", ".join(f"{v:.6g}" for v in row["x"])
+            print(
+                f"  branch {row['branch']:>3}  {'stable  ' if row['stable'] else 'unstable'}  "
+                f"x = ({xs})  leading eigenvalue {lead[0]:.5g} {'+' if (lead[1] or 0) >= 0 else '-'} "
+                f"{abs(lead[1] or 0):.5g}i  |R| = {row['residual']:.1e}"
+            )
+        return 0
     result = _point_result(p)
     if args.json:
         print(json.dumps(result))
@@ -162,14 +283,27 @@ def _cmd_scan(args) -> int:
         raise UsageError(
             f"--from must be less than --to (got --from {args.start} --to {args.stop})"
         )
+    if args.num is None:
+        args.num = 201 if args.model == "mpoint" else 2001
     if args.num < 2:
         raise UsageError(f"--num must be at least 2 (got {args.num})")
     p = _params_from_args(args, exclude=args.axis)
-    events = scan(p, args.axis, args.start, args.stop, args.num)
+    if args.model == "mpoint":
+        from hosejax.analysis import mpoint_events
+
+        model, search = _mpoint_from_args(args)
+        events = mpoint_events.scan(model, p, args.axis, args.start, args.stop, args.num, search)
+    else:
+        events = scan(p, args.axis, args.start, args.stop, args.num)
     params = {k: v for k, v in p.to_dict().items() if k != args.axis}
     if args.json:
         result = {
-            "model": "tube3",
+            "model": args.model,
+            **(
+                {"n_segments": args.n_segments, "mu_closure": args.mu_closure}
+                if args.model == "mpoint"
+                else {}
+            ),
             "axis": args.axis,
             "range": {"from": args.start, "to": args.stop, "num": args.num},
             "params": params,
@@ -177,8 +311,13 @@ def _cmd_scan(args) -> int:
         }
         print(json.dumps(result))
         return 0
+    what = (
+        f"{args.n_segments}-segment tube (4.9), mu closure {args.mu_closure}"
+        if args.model == "mpoint"
+        else "3-point stretching tube, eq. (3.38)"
+    )
     print(
-        f"3-point stretching tube, eq. (3.38): bifurcation events along {args.axis} "
+        f"{what}: bifurcation events along {args.axis} "
         f"in [{args.start:g}, {args.stop:g}] ({args.num} samples, refined by bisection)"
     )
     print(f"other parameters: {_params_line(params)}")
@@ -189,7 +328,15 @@ def _cmd_scan(args) -> int:
     for e in events:
         branch = "-".join(map(str, e.branch)) if isinstance(e.branch, tuple) else str(e.branch)
         after = "" if e.stable_after is None else ("yes" if e.stable_after else "no")
-        print(f"{e.value:>16.10g}  {e.type:<17} {e.kind:<12} {branch:>7} {_fmt(e.x)}  {after}")
+        x = (
+            _fmt(e.x)
+            if not isinstance(e.x, list)
+            else "(" + ", ".join(f"{v:.6g}" for v in e.x) + ")"
+        )
+        value = f"{e.value:>16.10g}" if e.bracket is None else f"~{e.value:>15.6g}"
+        print(f"{value}  {e.type:<17} {e.kind:<12} {branch:>7} {x}  {after}")
+    if any(e.bracket is not None for e in events):
+        print("~: not refined (following the equilibrium failed); --json gives its bracket")
     return 0
 
 
@@ -295,6 +442,7 @@ def build_parser() -> argparse.ArgumentParser:
         "its two characteristic roots (3.50) and stability. Equilibria are sorted by x.",
     )
     _add_parameter_flags(point)
+    _add_model_flags(point)
     point.add_argument(
         "--json", action="store_true", help="print one JSON object instead of a table"
     )
@@ -317,11 +465,12 @@ def build_parser() -> argparse.ArgumentParser:
     scan.add_argument(
         "--num",
         type=_count,
-        default=2001,
+        default=None,
         metavar="N",
-        help="samples along the axis (default 2001)",
+        help="samples along the axis (default 2001; 201 for mpoint, where each sample is a search)",
     )
     _add_parameter_flags(scan)
+    _add_model_flags(scan)
     scan.add_argument(
         "--json", action="store_true", help="print one JSON object instead of a table"
     )

@@ -135,3 +135,92 @@ def random_params(rng, n=None):
         xi=logu(0.05, 20.0),
         u0=rng.uniform(0.05, 2.0, size),
     )
+
+
+# ---- the m-point tube (§4) -------------------------------------------------------------------------
+
+
+@functools.cache
+def mpoint_derivation(n: int, closure: str = "uniform"):
+    """(4.9) for the n-segment tube, symbolically, from the positions (4.1), the area law (4.4), the
+    recursive volume law (4.7) and, for `closure="momentum"`, the fluid momentum law (2.50) solved
+    recursively for mu_i from mu_0 = mu0. Returns a lambdified R(X (n-1), Xp, Xpp, *PARAMS) scaled as
+    (3.38) (tau = t/T, divided by rho F1 h), one entry per point i = 1..n-1."""
+    t = sp.Symbol("t")
+    h, T, mu0, rho, Fa, alpha, beta, xi, u0 = sp.symbols("h T mu0 rho F1 alpha beta xi u0")
+    xs = [sp.Function(f"x{i}")(t) for i in range(1, n)]
+    # (4.1): r_0 = 0, r_i = i h + h (x_1 + ... + x_i), r_n = n h + h (x_1 + ... + x_{n-1})
+    r = [sp.Integer(0)] + [i * h + h * sum(xs[:i]) for i in range(1, n)] + [n * h + h * sum(xs)]
+    gam = sp.symbols(f"g0:{n}")
+    kap = sp.symbols(f"k0:{n}")
+    us = sp.symbols(f"u0:{n}")
+
+    def area(k):  # (3.13)/(4.4)
+        return Fa - beta / 2 * (k - h) ** 2
+
+    # (2.46)/(4.5), 1-D, no rotation, kappa_i/h > 0
+    ell = sum(
+        sp.Rational(1, 2)
+        * (alpha * g**2 + rho * area(k) * (g + k * u / h) ** 2 - xi * (k / h - 1) ** 2)
+        * k
+        / h
+        for g, k, u in zip(gam, kap, us, strict=False)
+    )
+    path = {gam[i]: sp.diff(r[i], t) for i in range(n)}  # (4.3): gamma_i = dr_i/dt
+    path.update({kap[i]: r[i + 1] - r[i] for i in range(n)})  # (4.2)
+    # (4.7): u_i = u_{i-1} F_{i-1}/F_i - h dF_{i-1}/dt / F_i, with u_0 the inflow
+    u_path = [u0]
+    for i in range(1, n):
+        F_prev, F_i = area(path[kap[i - 1]]), area(path[kap[i]])
+        u_path.append((u_path[-1] * F_prev - h * sp.diff(F_prev, t)) / F_i)
+    path.update({us[i]: u_path[i] for i in range(n)})
+
+    def on_path(expr):
+        return expr.subs(path)
+
+    F_on = [area(path[kap[i]]) for i in range(n)]
+    if closure == "uniform":
+        mu = [mu0] * n
+    else:  # (2.50): d/dt(Pi_i/F_i) + ((u_i/F_i) Pi_i - (u_{i-1}/F_{i-1}) Pi_{i-1} + mu_i - mu_{i-1})/h = 0
+        Pi = [on_path(sp.diff(ell, us[i])) for i in range(n)]
+        mu = [mu0]
+        for i in range(1, n):
+            mu.append(
+                mu[-1]
+                - h * sp.diff(Pi[i] / F_on[i], t)
+                - u_path[i] / F_on[i] * Pi[i]
+                + u_path[i - 1] / F_on[i - 1] * Pi[i - 1]
+            )
+
+    def E(i):
+        return on_path(sp.diff(ell, kap[i])) - mu[i] * on_path(sp.diff(area(kap[i]), kap[i]))
+
+    laws = [sp.diff(on_path(sp.diff(ell, gam[i])), t) + E(i) - E(i - 1) for i in range(1, n)]
+    X = sp.symbols(f"X1:{n}")
+    Xp = sp.symbols(f"Xp1:{n}")
+    Xpp = sp.symbols(f"Xpp1:{n}")
+    subs2 = {sp.diff(xs[i], t, 2): Xpp[i] / T**2 for i in range(n - 1)}
+    subs1 = {sp.diff(xs[i], t): Xp[i] / T for i in range(n - 1)}
+    subs0 = {xs[i]: X[i] for i in range(n - 1)}
+    scaled = [law.subs(subs2).subs(subs1).subs(subs0) * T**2 / (rho * Fa * h) for law in laws]
+    symbols = (h, T, mu0, rho, Fa, alpha, beta, xi, u0)
+    fn = sp.lambdify((X, Xp, Xpp, *symbols), scaled, "numpy")
+    return fn, scaled, (X, Xp, Xpp), symbols
+
+
+def mpoint_static_roots(n, closure, fixed, **p):
+    """Real roots in x_n-1... of the last static point equation as a polynomial: with x_1..x_{n-2} = fixed,
+    the numerator of R_{n-1}(x, 0, 0) as a polynomial in x_{n-1} (numpy.roots), minus its poles."""
+    _, scaled, (X, Xp, Xpp), symbols = mpoint_derivation(n, closure)
+    values = dict(zip(symbols, (p[k] for k in PARAMS), strict=False))
+    law = scaled[-1].subs({s: 0 for s in (*Xp, *Xpp)}).subs(dict(zip(X[:-1], fixed, strict=False))).subs(values)
+    num, den = sp.fraction(sp.together(sp.nsimplify(law, rational=True)))
+    roots = np.roots([float(c) for c in sp.Poly(sp.expand(num), X[-1]).all_coeffs()])
+    real = roots[np.abs(roots.imag) < 1e-9 * np.maximum(1, np.abs(roots))].real
+    den_fn = sp.lambdify(X[-1], den)
+    return np.sort([r for r in real if abs(float(den_fn(r))) > 1e-9])
+
+
+def mpoint_residual(n, closure, x, xp, xpp, **p):
+    fn = mpoint_derivation(n, closure)[0]
+    return np.array(fn(list(x), list(xp), list(xpp), *(p[k] for k in PARAMS)), dtype=float)

@@ -26,10 +26,25 @@ def test_config_runs_and_plots_on_a_reduced_grid(path, tmp_path, capsys):
     if cfg.model == "tube3" and cfg.trajectories is None:
         assert cfg.size >= (32**4 if cfg.name == "surface4d" else 1000)
     small = re.sub(r"num: \d+", "num: 9", path.read_text())
+    small = re.sub(r"n_segments: \[.*\]", "n_segments: [2, 3]", small)  # the m-point study
+    small = re.sub(r"starts: \d+", "starts: 32", small)
     small = re.sub(r"\noutput:.*", "", small) + f"\noutput: {tmp_path / cfg.name}.h5\n"
     reduced = tmp_path / path.name
     reduced.write_text(small)
     assert main(["sweep", str(reduced), "--quiet"]) == 0
+    if cfg.study == "refinement":  # the m-point study: its x = 0 thresholds (README, §4 findings)
+        import h5py
+
+        with h5py.File(tmp_path / f"{cfg.name}.h5") as f:
+            threshold = f["x0_threshold"][
+                ...
+            ]  # (n_segments [2, 3], scaling [fixed_h, fixed_length])
+        transcritical = 0.1213828827  # the tube3 value, `hosejax scan`
+        np.testing.assert_allclose(threshold[:, 0], transcritical, atol=1e-9)  # any n at fixed h
+        assert abs(threshold[0, 1] - transcritical) < 1e-9  # n = 2 is n_0
+        assert (
+            threshold[1, 1] > transcritical + 5e-4
+        )  # shorter segments at fixed L: a later threshold
     assert main(["plot", str(tmp_path / f"{cfg.name}.h5"), "--out", str(tmp_path)]) == 0
     pngs = [Path(line) for line in capsys.readouterr().out.split() if line.endswith(".png")]
     assert pngs and all(p.exists() and p.stat().st_size > 10_000 for p in pngs)

@@ -53,7 +53,9 @@ class Event:
     - `branch`: the branch index at `value` (0 is x = 0; 1-3 the cubic's roots by descending real part);
       for a fold, the two merging branches as a tuple (i, i + 1);
     - `kind`: ``"saddle_node"`` for folds, else ``"real"``, ``"hopf"`` or ``"singular"`` (module doc);
-    - `stable_after`: for stability changes, whether the branch is stable just above `value`.
+    - `stable_after`: for stability changes, whether the branch is stable just above `value`;
+    - `bracket`: None when `value` is refined to float64 precision; else the (lo, hi) interval it is
+      known to lie in (the m-point scan, when following the equilibrium failed part-way).
     """
 
     value: float
@@ -62,6 +64,7 @@ class Event:
     branch: int | tuple[int, int]
     kind: str
     stable_after: bool | None = None
+    bracket: tuple[float, float] | None = None
 
     def to_json(self) -> dict:
         branch = list(self.branch) if isinstance(self.branch, tuple) else self.branch
@@ -72,6 +75,8 @@ class Event:
             "branch": branch,
             "kind": self.kind,
             "stable_after": self.stable_after,
+            "refined": self.bracket is None,
+            **({"bracket": list(self.bracket)} if self.bracket is not None else {}),
         }
 
 

@@ -4,8 +4,8 @@ The first-order field is `tube3.vector_field` (time $\tau = t/T$, state $(x, x')
 early, as data and not as an exception, when
 
 * the coefficient of $x''$, $c(x) = A + 1 + \beta Z x$, falls below `singular_tol` times its value at
-  $x = 0$, or $|x'|$ exceeds `diverge_xdot` while moving towards the singular point
-  $x_s = -(A+1)/(\beta Z)$ (about $-69.7$ for (3.40)): status `SINGULAR`. Near $x_s$ the $x'^2$ terms
+  $x = 0$, or $|x'|$ exceeds `diverge_xdot` while $c$ is falling, i.e. moving towards the singular
+  point $x_s = -(A+1)/(\beta Z)$ (about $-69.7$ for (3.40)): status `SINGULAR`. Near $x_s$ the $x'^2$ terms
   of (3.38) dominate, $c(x)\,x'' \approx -K x'^2$, so $x' \propto |x - x_s|^{-K/(\beta Z)}$ with
   $K/(\beta Z) \approx 150$: the velocity explodes on the way into $x_s$, before $c$ is small ("the
   solutions begin to explode"), and the velocity bound is what catches it;
@@ -20,8 +20,10 @@ $t_1$ settled on a branch if it ends within `settle_tol` of that equilibrium wit
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import diffrax
+import jax
 import jax.numpy as jnp
 
 from hosejax.analysis.polynomial import REAL
@@ -88,49 +90,82 @@ class Settings:
         )
 
 
-def solve(x0, xdot0, p: Tube3Params, settings: Settings) -> dict:
-    """One trajectory of (3.38) from $(x_0, x'_0)$; returns x and x' at the saved times, `status`
-    (int8, see the module doc), `settled_branch` (int8, -1 if none) and `t_end`. Pure: vmap it."""
-    coef_rest = tube3.xpp_coefficient(0.0, p)
+@dataclasses.dataclass(frozen=True)
+class System:
+    """What a trajectory solve needs from a model (all pure functions of JAX arrays).
+
+    - `field(t, y, p)`: the first-order field, y = [x (dof), x' (dof)];
+    - `singular(x, p)`: an indicator, 1 at x = 0, that reaches 0 where the equation is singular;
+    - `equilibria(p)`: candidate equilibria (B, dof), NaN rows for none, for the settled branch.
+    """
+
+    dof: int
+    field: Callable
+    singular: Callable
+    equilibria: Callable
+
+
+def _tube3_equilibria(p):
+    xs, _, kinds = tube3.equilibria_unstacked(p)
+    return jnp.stack([jnp.where(k == REAL, x, jnp.nan) for x, k in zip(xs, kinds, strict=True)])[
+        :, None
+    ]
+
+
+TUBE3 = System(
+    dof=1,
+    field=tube3.vector_field,
+    singular=lambda x, p: tube3.xpp_coefficient(x[0], p) / tube3.xpp_coefficient(0.0, p),
+    equilibria=_tube3_equilibria,
+)
+
+
+def solve_system(system: System, x0, xdot0, p, settings: Settings) -> dict:
+    """One trajectory of `system` from (x0, x'0) (each of shape (dof,)); see `solve`."""
+    d = system.dof
 
     def diverged(t, y, args, **kwargs):
-        bounded = (jnp.abs(y[0]) <= settings.diverge) & (jnp.abs(y[1]) <= settings.diverge_xdot)
+        bounded = jnp.all(jnp.abs(y[:d]) <= settings.diverge) & jnp.all(
+            jnp.abs(y[d:]) <= settings.diverge_xdot
+        )
         return ~bounded  # also catches NaN
 
     def singular(t, y, args, **kwargs):
-        return tube3.xpp_coefficient(y[0], args) / coef_rest < settings.singular_tol
+        return system.singular(y[:d], args) < settings.singular_tol
 
     solver = getattr(diffrax, settings.solver)()
     if settings.adaptive:
         controller = diffrax.PIDController(rtol=settings.rtol, atol=settings.atol)
-        dt0 = settings.dt0
     else:
         controller = diffrax.ConstantStepSize()
-        dt0 = settings.dt0
     ts = jnp.asarray(settings.saveat)
+    y0 = jnp.concatenate(
+        [jnp.asarray(x0, jnp.float64).reshape(d), jnp.asarray(xdot0, jnp.float64).reshape(d)]
+    )
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(tube3.vector_field),
+        diffrax.ODETerm(system.field),
         solver,
         settings.t0,
         settings.t1,
-        dt0,
-        jnp.stack([jnp.asarray(x0, jnp.float64), jnp.asarray(xdot0, jnp.float64)]),
+        settings.dt0,
+        y0,
         args=p,
         saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)]),
         stepsize_controller=controller,
         max_steps=settings.max_steps,
         throw=False,
-        # singular first: near x = -(A+1)/(beta Z) the velocity blows up too, and when both trigger on
-        # one step diffrax reports the first
+        # singular first: approaching the singular set the velocity blows up too, and when both
+        # trigger on one step diffrax reports the first
         event=diffrax.Event((singular, diverged)),
     )
     ys, (t_end,), y_end = sol.ys[0], sol.ts[1], sol.ys[1][0]
     result = sol.result
     hit_singular, hit_diverge = sol.event_mask
     event = result == diffrax.RESULTS.event_occurred
-    x_s = -coef_rest / (p.beta * tube3.Z(p))
-    x_end, v_end = y_end[0], y_end[1]
-    into_singularity = (jnp.abs(x_end) <= settings.diverge) & ((x_s - x_end) * v_end > 0)
+    x_end, v_end = y_end[:d], y_end[d:]
+    # a velocity blow-up while the singular indicator is falling is the approach to the singular set
+    _, falling_rate = jax.jvp(lambda x: system.singular(x, p), (x_end,), (v_end,))
+    into_singularity = jnp.all(jnp.abs(x_end) <= settings.diverge) & (falling_rate < 0)
     status = jnp.where(
         result == diffrax.RESULTS.successful,
         OK,
@@ -144,21 +179,26 @@ def solve(x0, xdot0, p: Tube3Params, settings: Settings) -> dict:
             ),
         ),
     ).astype(jnp.int8)
-    finite = jnp.isfinite(ys)
-    ys = jnp.where(finite, ys, jnp.nan)
+    ys = jnp.where(jnp.isfinite(ys), ys, jnp.nan)
 
     # the equilibrium it settled on (same parameters), -1 if none
-    xs, _, kinds = tube3.equilibria_unstacked(p)
-    settled = jnp.int8(-1)
-    for b in range(len(xs) - 1, -1, -1):
-        scale = jnp.maximum(1.0, jnp.abs(xs[b]))
-        near = (kinds[b] == REAL) & (jnp.abs(x_end - xs[b]) <= settings.settle_tol * scale)
-        near = near & (jnp.abs(v_end) <= settings.settle_tol * scale) & (status == OK)
-        settled = jnp.where(near, jnp.int8(b), settled)
+    eq = system.equilibria(p)
+    scale = jnp.maximum(1.0, jnp.max(jnp.abs(eq), axis=1))
+    near = jnp.max(jnp.abs(eq - x_end[None, :]), axis=1) <= settings.settle_tol * scale
+    near = near & (jnp.max(jnp.abs(v_end)) <= settings.settle_tol * scale) & (status == OK)
+    near = near & jnp.all(jnp.isfinite(eq), axis=1)
+    settled = jnp.where(jnp.any(near), jnp.argmax(near), -1).astype(jnp.int8)
     return {
-        "x": ys[:, 0],
-        "xdot": ys[:, 1],
+        "x": ys[:, :d],
+        "xdot": ys[:, d:],
         "status": status,
         "settled_branch": settled,
         "t_end": jnp.where(jnp.isfinite(t_end), t_end, jnp.nan),
     }
+
+
+def solve(x0, xdot0, p: Tube3Params, settings: Settings) -> dict:
+    """One trajectory of (3.38) from $(x_0, x'_0)$; returns x and x' at the saved times, `status`
+    (int8, see the module doc), `settled_branch` (int8, -1 if none) and `t_end`. Pure: vmap it."""
+    out = solve_system(TUBE3, x0, xdot0, p, settings)
+    return {**out, "x": out["x"][:, 0], "xdot": out["xdot"][:, 0]}

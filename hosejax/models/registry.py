@@ -70,7 +70,17 @@ TUBE3 = ModelInfo(
     default_compute=("equilibria", "stability"),
 )
 
-MODELS: dict[str, ModelInfo] = {"tube3": TUBE3, **_vi_models()}
+MPOINT = ModelInfo(
+    name="mpoint",
+    description="the m-point stretching tube (4.1)-(4.9), equations by autodiff",
+    params_class=Tube3Params,
+    parameters=PARAMETER_INFO,
+    defaults=THESIS_DEFAULTS,
+    compute=("equilibria", "stability", "trajectories"),
+    default_compute=("equilibria", "stability"),
+)
+
+MODELS: dict[str, ModelInfo] = {"tube3": TUBE3, "mpoint": MPOINT, **_vi_models()}
 
 
 def get(name: str) -> ModelInfo:

@@ -13,6 +13,7 @@ config's optional `plot:` block.
 | >= 3 | any                     | 2-D slices: number of stable equilibria, largest stable equilibrium |
 | any  | trajectories            | x(tau) of every initial condition by settled branch (Fig 3.1)        |
 | any  | integrate (§1 models)   | trajectories and energies of the schemes (Figs 1.1-1.6)              |
+| 1    | study: refinement       | m-point thresholds, stable counts, x = 0 eigenvalue vs n (§4)        |
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ def _plot_spec(result: Result):
 
 def plot_result(result: Result, outdir: Path) -> list[Path]:
     """Draw the figures that fit `result` into `outdir`; returns the PNG paths written."""
-    from hosejax.plots import lines, slices, surfaces, trajectories, vi
+    from hosejax.plots import lines, refine, slices, surfaces, trajectories, vi
 
     if not result.complete:
         done, total = result.tasks
@@ -56,6 +57,8 @@ def plot_result(result: Result, outdir: Path) -> list[Path]:
     kind = spec.kind
     name = str(result.attrs.get("name", result.path.stem))
     written: list[Path] = []
+    if refine.is_refinement(result):
+        return [refine.figure(result, outdir / f"{name}.png", spec)]
     if "integrate" in result.compute:
         return [vi.figure(result, outdir / f"{name}.png", spec, kind or "vi")]
     has_grid = any(c in result.compute for c in ("equilibria", "stability"))

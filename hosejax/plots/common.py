@@ -58,6 +58,29 @@ def read(result, name: str) -> np.ndarray:
     return np.asarray(result.file[name][...])
 
 
+def _mean_over_dof(result, name: str) -> np.ndarray:
+    x = read(result, name)
+    if "dof" in result.dims(name):  # the m-point tube: draw the mean stretch of x_1..x_{n-1}
+        return x.mean(axis=result.dims(name).index("dof"))
+    return x
+
+
+def equilibria(result) -> tuple[np.ndarray, str]:
+    """The equilibria (*axes, branch) to draw and their axis label: x_0 (tube3) or the mean of the
+    dofs x_1..x_{n-1} (mpoint)."""
+    x = _mean_over_dof(result, "x_eq")
+    multi = "dof" in result.dims("x_eq")
+    return x, ("mean equilibrium stretch $\\bar{x}$" if multi else "equilibrium $x_0$")
+
+
+def trajectories(result) -> tuple[np.ndarray, str]:
+    """x(tau) of every trajectory (*axes, ic, time), as `equilibria` does for the dofs."""
+    multi = "dof" in result.dims("traj_x")
+    return _mean_over_dof(result, "traj_x"), (
+        "mean stretch $\\bar{x}(\\tau)$" if multi else "$x(\\tau)$"
+    )
+
+
 def title(result, spec, default: str) -> str:
     if spec.title:
         return spec.title

@@ -12,9 +12,11 @@ from hosejax.plots import common
 
 
 def equilibria(result, path: Path, spec, with_stability: bool) -> Path:
+    if "dof" in result.dims("x_eq"):
+        return equilibria_scatter(result, path, spec, with_stability)
     (axis,) = result.axes
     v = result.axis(axis)
-    x = common.read(result, "x_eq")
+    x, xlabel = common.equilibria(result)
     stable = common.read(result, "stable") if with_stability else None
     branches = common.selected_branches(spec, x.shape[-1])
     ncols = 2 if with_stability else 1
@@ -45,7 +47,7 @@ def equilibria(result, path: Path, spec, with_stability: bool) -> Path:
         fx = common.read(result, f"fold_{axis}_x")
         ok = np.isfinite(folds)
         ax.plot(folds[ok], fx[ok], "o", ms=7, mfc="none", mec="tab:orange", label="saddle-node")
-    common.style_axis(ax, result, axis, "equilibrium $x_0$", "equilibria")
+    common.style_axis(ax, result, axis, xlabel, "equilibria")
     if with_stability:
         ax = axs[0, 1]
         eig = common.read(result, "eig_re")
@@ -72,6 +74,51 @@ def equilibria(result, path: Path, spec, with_stability: bool) -> Path:
             lo, hi = np.percentile(finite, [1, 99])
             pad = 0.1 * (hi - lo + 1e-9)
             ax.set_ylim(min(lo - pad, -pad), max(hi + pad, pad))
+    fig.suptitle(
+        f"{common.title(result, spec, result.attrs.get('name', ''))}\n{common.fixed_text(result)}",
+        fontsize=9,
+    )
+    return common.save(fig, path)
+
+
+def equilibria_scatter(result, path: Path, spec, with_stability: bool) -> Path:
+    """The m-point tube: its branches are numbered per point (by descending mean stretch), not followed
+    along the axis, so every equilibrium is a dot: the mean stretch of x_1..x_{n-1} and, beside it, the
+    largest real part of its eigenvalues; filled blue where stable, grey where unstable."""
+    (axis,) = result.axes
+    v = result.axis(axis)
+    x, xlabel = common.equilibria(result)  # (axis, branch)
+    stable = common.read(result, "stable") if with_stability else np.zeros(x.shape, np.int8)
+    V = np.broadcast_to(v[:, None], x.shape)
+    ncols = 2 if with_stability else 1
+    fig, axs = plt.subplots(1, ncols, figsize=(6.2 * ncols, 4.6), squeeze=False)
+    n_dof = result.file["x_eq"].shape[-1]
+
+    def dots(ax, y):
+        for flag, style in (
+            (0, dict(color="0.6", s=5, label="unstable")),
+            (1, dict(color="tab:blue", s=14, label="stable")),
+        ):
+            if not with_stability and flag == 1:
+                continue
+            pick = (stable == flag) if with_stability else np.isfinite(y)
+            pick &= np.isfinite(y)
+            ax.scatter(V[pick], y[pick], lw=0, **style)
+
+    dots(axs[0, 0], x)
+    common.style_axis(axs[0, 0], result, axis, xlabel, f"equilibria ({n_dof + 1} segments)")
+    if with_stability:
+        lead = common.read(result, "eig_re")[..., 0]
+        dots(axs[0, 1], lead)
+        axs[0, 1].axhline(0.0, color="black", lw=1.0)
+        common.style_axis(
+            axs[0, 1], result, axis, "largest Re $r$", "linear stability: stable where Re $r$ < 0"
+        )
+        finite = lead[np.isfinite(lead)]
+        if finite.size:
+            lo, hi = np.percentile(finite, [1, 99])
+            pad = 0.1 * (hi - lo + 1e-9)
+            axs[0, 1].set_ylim(min(lo - pad, -pad), max(hi + pad, pad))
     fig.suptitle(
         f"{common.title(result, spec, result.attrs.get('name', ''))}\n{common.fixed_text(result)}",
         fontsize=9,

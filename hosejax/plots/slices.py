@@ -22,7 +22,7 @@ def _picks(n: int, k: int = 3) -> list[int]:
 def slices(result, outdir: Path, name: str, spec) -> list[Path]:
     axes = result.axes
     values = [result.axis(a) for a in axes]
-    x = common.read(result, "x_eq")
+    x, xlabel = common.equilibria(result)
     stable = common.read(result, "stable") if "stable" in result.file else None
     rows = _picks(len(values[2]))
     cols = _picks(len(values[3])) if len(axes) > 3 else [None]
@@ -41,7 +41,7 @@ def slices(result, outdir: Path, name: str, spec) -> list[Path]:
         largest = np.where(np.isfinite(largest), largest, np.nan)
         quantities = [
             ("stable", n_stable, "number of stable equilibria", COUNTS, (-0.5, 4.5)),
-            ("largest_stable", largest, "largest stable equilibrium $x_0$", "coolwarm", None),
+            ("largest_stable", largest, f"largest stable: {xlabel}", "coolwarm", None),
         ]
     else:
         quantities = [

@@ -29,7 +29,7 @@ def _finish_3d(ax, result, a0, a1, zlabel):
 
 def equilibrium_surface(result, path: Path, spec) -> Path:
     a0, a1, X, Y = _grid(result)
-    x = common.read(result, "x_eq")
+    x, xlabel = common.equilibria(result)
     branches = common.selected_branches(spec, x.shape[-1])
     fig = plt.figure(figsize=(8, 6.4))
     ax = fig.add_subplot(projection="3d")
@@ -50,7 +50,7 @@ def equilibrium_surface(result, path: Path, spec) -> Path:
             cstride=max(1, X.shape[1] // 60),
         )
         handles.append(Line2D([], [], color=common.color(b), lw=6, label=common.branch_label(b)))
-    _finish_3d(ax, result, a0, a1, "equilibrium $x_0$")
+    _finish_3d(ax, result, a0, a1, xlabel)
     ax.legend(handles=handles, fontsize=8, loc="upper left")
     ax.set_title(
         f"{common.title(result, spec, 'equilibrium surfaces')}\n{common.fixed_text(result)}",
@@ -113,7 +113,7 @@ def stability_surface(result, path: Path, spec) -> Path:
 
 def fold_map(result, path: Path, spec) -> Path:
     a0, a1, X, Y = _grid(result)
-    x = common.read(result, "x_eq")
+    x, _ = common.equilibria(result)
     n_real = np.isfinite(x[..., 1:]).sum(axis=-1)
     fold_axis = str(result.attrs["fold_axis"])
     other = a1 if fold_axis == a0 else a0

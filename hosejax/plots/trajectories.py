@@ -17,7 +17,7 @@ STATUS_LABELS = {1: "diverged", 2: "singular (A + 1 + βZx = 0)", 3: "step limit
 
 def trajectories(result, path: Path, spec) -> Path:
     t = result.axis("time")
-    x = common.read(result, "traj_x")  # (*axes, ic, time)
+    x, ylabel = common.trajectories(result)  # (*axes, ic, time)
     status = common.read(result, "traj_status")
     settled = common.read(result, "traj_settled_branch")
     t_end = common.read(result, "traj_t_end")
@@ -25,7 +25,7 @@ def trajectories(result, path: Path, spec) -> Path:
     # one panel: the first grid point (a sweep over parameters has one ensemble per point)
     index = (0,) * naxes
     x, status, settled, t_end = x[index], status[index], settled[index], t_end[index]
-    x_eq = common.read(result, "x_eq")[index] if "x_eq" in result.file else None
+    x_eq = common.equilibria(result)[0][index] if "x_eq" in result.file else None
     stable = common.read(result, "stable")[index] if "stable" in result.file else None
 
     fig, ax = plt.subplots(figsize=(8, 5.2))
@@ -63,7 +63,7 @@ def trajectories(result, path: Path, spec) -> Path:
                 style = "-" if stable is not None and stable[b] == 1 else ":"
                 ax.axhline(xe, color=common.color(b), lw=0.8, ls=style, alpha=0.7)
     ax.set_xlabel(r"time $\tau = t/T$")
-    ax.set_ylabel("$x(\\tau)$")
+    ax.set_ylabel(ylabel)
     # frame the trajectories that completed and the equilibria; stopped ones run off the frame
     ok_values = x[status == 0]
     framed = ok_values[np.isfinite(ok_values)]

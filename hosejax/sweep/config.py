@@ -85,7 +85,14 @@ TOP_KEYS = (
     "plot",
     "trajectories",
     "integrate",
+    "n_segments",
+    "mu_closure",
+    "search",
+    "study",
+    "scalings",
 )
+SCALINGS = ("fixed_h", "fixed_length")
+SEARCH_KEYS = ("box", "starts", "method", "max_iterations", "ftol", "xtol", "max_roots")
 #: diffrax solvers a trajectories block may name (explicit and implicit ODE solvers)
 SOLVERS = (
     "Tsit5",
@@ -255,6 +262,12 @@ class SweepConfig:
     plot: PlotSpec
     trajectories: TrajectorySpec | None = None
     integrate: IntegrateSpec | None = None
+    n_segments: int | None = None  # mpoint
+    mu_closure: str = "uniform"  # mpoint
+    search: object = None  # mpoint: hosejax.analysis.roots.Search
+    study: str | None = None  # "refinement": n_segments is a list
+    n_segments_list: tuple[int, ...] = ()
+    scalings: tuple[str, ...] = ()
     description: str = ""
     source: str = ""  # the YAML text
     path: Path | None = None
@@ -291,6 +304,13 @@ class SweepConfig:
             "chunk": self.chunk,
             "trajectories": self.trajectories.semantic() if self.trajectories else None,
             "integrate": self.integrate.semantic() if self.integrate else None,
+            "mpoint": {
+                "n_segments": self.n_segments,
+                "mu_closure": self.mu_closure,
+                "search": dataclasses.asdict(self.search),
+            }
+            if self.model == "mpoint"
+            else None,
         }
 
     def fingerprint(self) -> str:
@@ -488,6 +508,25 @@ def _parse_integrate(ctx, data, model: str) -> IntegrateSpec:
         tol=_positive(ctx, (*path, "tol"), block.get("tol", 1e-12)),
         max_iterations=_whole(ctx, (*path, "max_iterations"), block.get("max_iterations", 20), 1),
         rolling_window=_whole(ctx, (*path, "rolling_window"), block.get("rolling_window", 100), 1),
+    )
+
+
+def _parse_search(ctx, data):
+    from hosejax.analysis.roots import Search
+
+    path = ("search",)
+    block = _mapping(ctx, path, data or {}, SEARCH_KEYS)
+    method = block.get("method", "halton")
+    if method not in ("halton", "grid"):
+        raise ctx.error((*path, "method"), f"expected 'halton' or 'grid', {_got(method)}")
+    return Search(
+        box=_positive(ctx, (*path, "box"), block.get("box", 12.0)),
+        starts=_whole(ctx, (*path, "starts"), block.get("starts", 256), 1),
+        method=method,
+        max_iterations=_whole(ctx, (*path, "max_iterations"), block.get("max_iterations", 40), 1),
+        ftol=_positive(ctx, (*path, "ftol"), block.get("ftol", 1e-10)),
+        xtol=_positive(ctx, (*path, "xtol"), block.get("xtol", 1e-6)),
+        max_roots=_whole(ctx, (*path, "max_roots"), block.get("max_roots", 16), 1),
     )
 
 
@@ -698,6 +737,56 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         title = _string(ctx, ("plot", "title"), plot_in["title"]) if "title" in plot_in else None
         plot = PlotSpec(kind, branches, title)
 
+    n_segments, mu_closure, search = None, "uniform", None
+    study, n_list, scalings = None, (), ()
+    if "study" in data:
+        study = data["study"]
+        if study != "refinement":
+            raise ctx.error(("study",), f"the only study is 'refinement', {_got(study)}")
+        if model != "mpoint":
+            raise ctx.error(("study",), "the refinement study is of model mpoint")
+        raw = data.get("n_segments")
+        if not isinstance(raw, list) or not raw:
+            raise ctx.error(
+                ("n_segments",), f"the refinement study needs a list of segment counts, {_got(raw)}"
+            )
+        n_list = tuple(_whole(ctx, ("n_segments", i), v, 2) for i, v in enumerate(raw))
+        if len(set(n_list)) != len(n_list) or list(n_list) != sorted(n_list):
+            raise ctx.error(("n_segments",), "the segment counts must be increasing")
+        if len(axes) != 1:
+            raise ctx.error(("grid",), "the refinement study needs exactly one grid axis (e.g. u0)")
+        sc = data.get("scalings", list(SCALINGS))
+        if not isinstance(sc, list) or not sc or any(v not in SCALINGS for v in sc):
+            raise ctx.error(
+                ("scalings",), f"expected a list from {', '.join(SCALINGS)}, {_got(sc)}"
+            )
+        scalings = tuple(sc)
+        if "h" in axis_names:
+            raise ctx.error(
+                ("grid",),
+                "h is set by the scaling in the refinement study; sweep another parameter",
+            )
+        data = {**data, "n_segments": n_list[0]}
+    elif "scalings" in data:
+        raise ctx.error(("scalings",), "scalings belong to study: refinement")
+    if model == "mpoint":
+        if "n_segments" not in data:
+            raise ctx.error((), "model mpoint needs n_segments (a whole number >= 2)")
+        n_segments = _whole(ctx, ("n_segments",), data["n_segments"], 2)
+        mu_closure = data.get("mu_closure", "uniform")
+        if mu_closure not in ("uniform", "momentum"):
+            raise ctx.error(
+                ("mu_closure",), f"expected 'uniform' or 'momentum', {_got(mu_closure)}"
+            )
+        search = _parse_search(ctx, data.get("search"))
+        if search.method == "halton" and max((n_segments, *n_list)) - 1 > 44:
+            raise ctx.error(
+                ("n_segments",), "halton starts support up to 45 segments; use search.method: grid"
+            )
+    else:
+        for key in ("n_segments", "mu_closure", "search", "study"):
+            if key in data:
+                raise ctx.error((key,), f"{key} is a setting of model mpoint, not {model}")
     params = {k: float(info.defaults[k]) for k in names if k not in axis_names}
     params.update(fixed)
     return SweepConfig(
@@ -714,6 +803,12 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         plot=plot,
         trajectories=trajectories,
         integrate=integrate,
+        n_segments=n_segments,
+        mu_closure=mu_closure,
+        search=search,
+        study=study,
+        n_segments_list=n_list,
+        scalings=scalings,
         description=description,
         source=text,
         path=path,

@@ -111,6 +111,12 @@ FOLD_DOC = TUBE3.dim_docs["fold"]
 
 
 def grid_variables(cfg: SweepConfig) -> tuple[Variable, ...]:
+    if cfg.model == "mpoint":
+        from hosejax.sweep import mpoint_kernels
+
+        if "equilibria" not in cfg.compute:
+            return ()
+        return mpoint_kernels.variables(cfg)
     if cfg.model not in MODEL_SPECS:
         return ()
     spec = MODEL_SPECS[cfg.model]
@@ -249,6 +255,15 @@ def make_fold_kernel(cfg: SweepConfig) -> Callable:
 def trajectory_variables(cfg: SweepConfig) -> tuple[Variable, ...]:
     if cfg.trajectories is None:
         return ()
+    if cfg.model == "mpoint":
+        from hosejax.sweep import mpoint_kernels
+
+        return mpoint_kernels.trajectory_variables(cfg)
+    return base_trajectory_variables()
+
+
+def base_trajectory_variables() -> tuple[Variable, ...]:
+    """The trajectory variables of a one-dof model (tube3); mpoint adds a dof dimension."""
     return (
         Variable(
             "traj_x", ("time",), np.dtype("f8"), "x(tau) of (3.38); NaN after the solve stopped"
@@ -276,6 +291,10 @@ def make_trajectory_kernel(cfg: SweepConfig) -> Callable:
     """`kernel(inputs (B, n_axes + 2), fixed)` with inputs = (*axis values, x0, xdot0) per trajectory."""
     from hosejax.integrate import trajectories
 
+    if cfg.model == "mpoint":
+        from hosejax.sweep import mpoint_kernels
+
+        return mpoint_kernels.make_trajectory_kernel(cfg)
     names = cfg.axis_names
     settings = trajectories.Settings.from_spec(cfg.trajectories)
     n = len(names)
@@ -306,6 +325,10 @@ class Group:
     variables: tuple[Variable, ...]
     per_task: int
     unit: str
+    varying: bool = (
+        False  # a different kernel per task (the refinement study: one per segment count)
+    )
+    single_device: bool = False  # run on one device only
 
     @property
     def size(self) -> int:
@@ -321,11 +344,41 @@ class Group:
 
 def groups(cfg: SweepConfig) -> list[Group]:
     """The task groups of a sweep, in the order they run."""
+    if cfg.study == "refinement":
+        from hosejax.sweep import mpoint_kernels
+
+        shape = (
+            len(cfg.n_segments_list),
+            len(cfg.scalings),
+        )  # a task = one segment count, all scalings
+        return [
+            Group(
+                "refine",
+                ("n_segments", "scaling"),
+                shape,
+                mpoint_kernels.refinement_variables(cfg),
+                len(cfg.scalings),
+                "(n, scaling) cases",
+                varying=True,
+                single_device=True,
+            )
+        ]
     out = []
+    # The m-point kernels (Newton and LAPACK eigensolves inside loops) deadlock XLA:CPU when sharded
+    # over several host devices, so they run on one device.
+    mpoint = cfg.model == "mpoint"
     grid_vars = grid_variables(cfg)
     if grid_vars:
         out.append(
-            Group("grid", cfg.axis_names, cfg.shape, grid_vars, min(cfg.chunk, cfg.size), "points")
+            Group(
+                "grid",
+                cfg.axis_names,
+                cfg.shape,
+                grid_vars,
+                min(cfg.chunk, cfg.size),
+                "points",
+                single_device=mpoint,
+            )
         )
     if "folds" in cfg.compute:
         others = tuple(a for a in cfg.axes if a.name != cfg.fold_axis)
@@ -365,6 +418,7 @@ def groups(cfg: SweepConfig) -> list[Group]:
                 trajectory_variables(cfg),
                 min(cfg.trajectories.chunk, total),
                 "trajectories",
+                single_device=mpoint,
             )
         )
     return out
@@ -379,13 +433,29 @@ class GroupKernel:
     inputs: Callable[[int, int], np.ndarray]
 
 
-def group_kernel(cfg: SweepConfig, group: Group) -> GroupKernel:
+def group_kernel(cfg: SweepConfig, group: Group, task: int = 0) -> GroupKernel:
     from hosejax.sweep.grid import points, points_at
 
     fixed = fixed_params(cfg)
+    if group.name == "refine":
+        from hosejax.sweep import mpoint_kernels
+
+        # task k covers all scalings of segment count n_segments_list[k]: rows are scaling indices
+        n = cfg.n_segments_list[task]
+
+        def inputs(a, b):
+            return (np.arange(a, b) % len(cfg.scalings)).astype(np.float64)[:, None]
+
+        return GroupKernel(mpoint_kernels.make_refinement_kernel(cfg, n), (fixed,), inputs)
     axes_values = [a.values for a in cfg.axes]
     if group.name == "grid":
-        return GroupKernel(make_grid_kernel(cfg), (fixed,), lambda a, b: points(axes_values, a, b))
+        if cfg.model == "mpoint":
+            from hosejax.sweep import mpoint_kernels
+
+            fn = mpoint_kernels.make_grid_kernel(cfg)
+        else:
+            fn = make_grid_kernel(cfg)
+        return GroupKernel(fn, (fixed,), lambda a, b: points(axes_values, a, b))
     if group.name == "folds":
         others = [a.values for a in cfg.axes if a.name != cfg.fold_axis]
         samples = jnp.asarray(fold_samples(cfg))

@@ -118,6 +118,29 @@ def layout(cfg: SweepConfig) -> Layout:
             coords.append(
                 Coordinate(dim, np.arange(n, dtype=np.int32), {"long_name": spec.dim_docs[dim]})
             )
+    if cfg.study == "refinement":
+        coords.append(
+            Coordinate(
+                "n_segments",
+                np.asarray(cfg.n_segments_list, np.int32),
+                {"long_name": "number of segments n of the m-point tube"},
+            )
+        )
+        coords.append(
+            Coordinate(
+                "scaling",
+                np.array(cfg.scalings, dtype=object),
+                {"long_name": "fixed_h: h as given; fixed_length: h = L/n, L = n_0 h"},
+            )
+        )
+    elif cfg.model == "mpoint":
+        from hosejax.sweep import mpoint_kernels
+
+        for dim, n in mpoint_kernels.dims(cfg).items():
+            if dim == "branch" and not kernels.grid_variables(cfg):
+                continue  # trajectories only
+            doc = mpoint_kernels.DIM_DOCS[dim]
+            coords.append(Coordinate(dim, np.arange(n, dtype=np.int32), {"long_name": doc}))
     if "folds" in cfg.compute:
         coords.append(
             Coordinate(
@@ -159,7 +182,17 @@ def layout(cfg: SweepConfig) -> Layout:
         statics.append(
             ("time", ("step",), steps * it.h, {"long_name": "time t = n h", "units": "s"})
         )
-    return Layout(coords=tuple(coords), groups=tuple(kernels.groups(cfg)), statics=tuple(statics))
+    shrink = (
+        (("branch", "n_equilibria"),)
+        if cfg.model == "mpoint" and cfg.study is None and kernels.grid_variables(cfg)
+        else ()
+    )
+    return Layout(
+        coords=tuple(coords),
+        groups=tuple(kernels.groups(cfg)),
+        statics=tuple(statics),
+        shrink=shrink,
+    )
 
 
 def _round_up(n: int, k: int) -> int:
@@ -233,7 +266,8 @@ def run_sweep(
     devices = list(jax.local_devices() if devices is None else devices)
     mesh = hdev.batch_mesh(devices)
     ndev = len(devices)
-    described = hdev.describe(devices)
+    # groups that run on one device (the m-point kernels) say so in the file and the summary
+    described = hdev.describe(devices[:1] if all(g.single_device for g in lay.groups) else devices)
 
     if out.exists() and not force:
         if not resume:
@@ -287,17 +321,34 @@ def _run_tasks(
             pending = [k for k in range(group.n_tasks) if not writer.done[offset + k]]
             if not pending:
                 continue
-            gk = kernels.group_kernel(cfg, group)
-            batch = _round_up(group.per_task, ndev)
-            n_cols = gk.inputs(0, 1).shape[1]
-            example = (jnp.zeros((batch, n_cols)), *gk.statics)
-            kernel, dt, shardings = _compile(gk.fn, mesh, example, {0})
-            compile_s += dt
+            batch = _round_up(group.per_task, 1 if group.single_device else ndev)
+            compiled = {}
+
+            def kernel_for(k, group=group, batch=batch, compiled=compiled):
+                """One compiled kernel per group, or per task for groups that vary by task."""
+                key = k if group.varying else None
+                if key not in compiled:
+                    gk = kernels.group_kernel(cfg, group, k)
+                    example = (jnp.zeros((batch, gk.inputs(0, 1).shape[1])), *gk.statics)
+                    # a kernel with LAPACK eigenvalues inside a loop deadlocks on 2 CPU devices
+                    # (measured): such groups run on one device
+                    group_mesh = (
+                        hdev.batch_mesh(mesh.devices.flat[:1]) if group.single_device else mesh
+                    )
+                    kernel, dt, shardings = _compile(gk.fn, group_mesh, example, {0})
+                    compiled[key] = (gk, kernel, shardings, dt)
+                return compiled[key]
+
+            compile_s += kernel_for(pending[0])[3]
             todo = sum(b - a for a, b in (group.task_range(k) for k in pending))
             bar = Progress(todo, group.unit, enabled=progress)
             t0 = time.perf_counter()
 
-            def dispatch(k, gk=gk, group=group, batch=batch, kernel=kernel, shardings=shardings):
+            def dispatch(k, group=group, batch=batch, compiled=compiled):
+                nonlocal compile_s
+                fresh = (k if group.varying else None) not in compiled
+                gk, kernel, shardings, dt = kernel_for(k)
+                compile_s += dt if fresh else 0.0
                 start, stop = group.task_range(k)
                 rows = _padded(gk.inputs(start, stop), batch)
                 return k, start, stop, kernel(jax.device_put(rows, shardings[0]), *gk.statics)

@@ -64,13 +64,28 @@ def _git_commit() -> str | None:
 
 
 def _allocated_dataset(
-    group: h5py.Group, name: str, shape: tuple[int, ...], dtype: np.dtype
+    group: h5py.Group,
+    name: str,
+    shape: tuple[int, ...],
+    dtype: np.dtype,
+    resizable: int | None = None,
 ) -> h5py.Dataset:
-    """A contiguous dataset whose storage is allocated now (so later writes touch raw data only)."""
+    """A dataset whose storage is allocated now (so later writes touch raw data only): contiguous, or,
+    when axis `resizable` may shrink at the end of the run, chunked (one chunk per leading index)."""
     dcpl = h5p.create(h5p.DATASET_CREATE)
     dcpl.set_alloc_time(h5d.ALLOC_TIME_EARLY)
     dcpl.set_fill_time(h5d.FILL_TIME_NEVER)
-    space = h5s.create_simple(shape) if shape else h5s.create(h5s.SCALAR)
+    if resizable is not None:
+        chunks = [1] * len(shape)
+        size = 1
+        for axis in range(len(shape) - 1, -1, -1):  # trailing axes whole, up to ~1 MiB per chunk
+            chunks[axis] = max(1, min(shape[axis], (1 << 17) // size))
+            size *= chunks[axis]
+        dcpl.set_chunk(tuple(chunks))
+        maxshape = tuple(h5s.UNLIMITED if a == resizable else n for a, n in enumerate(shape))
+        space = h5s.create_simple(shape, maxshape)
+    else:
+        space = h5s.create_simple(shape) if shape else h5s.create(h5s.SCALAR)
     dsid = h5d.create(group.id, name.encode(), h5t.py_create(np.dtype(dtype)), space, dcpl=dcpl)
     return h5py.Dataset(dsid)
 
@@ -93,6 +108,9 @@ class Layout:
     statics: tuple[
         tuple[str, tuple[str, ...], np.ndarray, dict], ...
     ] = ()  # (name, dims, data, attrs)
+    #: dimensions that shrink when the run is complete, to the largest count in a variable, e.g.
+    #: {"branch": "n_equilibria"}: sized for the most equilibria found anywhere on the grid
+    shrink: tuple[tuple[str, str], ...] = ()
 
     def group(self, name: str):
         return next(g for g in self.groups if g.name == name)
@@ -182,11 +200,15 @@ class ResultWriter:
 
     @staticmethod
     def _write_structure(f: h5py.File, cfg: SweepConfig, layout: Layout) -> None:
+        shrinking = {dim for dim, _ in layout.shrink}
         for coord in layout.coords:
             values = coord.values
             if values.dtype == object:  # labels (e.g. scheme names): variable-length UTF-8 strings
                 values = np.array(values, dtype=h5py.string_dtype())
-            d = f.create_dataset(coord.name, data=values)
+            if coord.name in shrinking:
+                d = f.create_dataset(coord.name, data=values, maxshape=(None,), chunks=True)
+            else:
+                d = f.create_dataset(coord.name, data=values)
             d.make_scale(coord.name)
             for k, v in coord.attrs.items():
                 d.attrs[k] = v
@@ -194,7 +216,8 @@ class ResultWriter:
         for g in layout.groups:
             for var in g.variables:
                 dims = [*g.base_dims, *var.dims]
-                d = _allocated_dataset(f, var.name, tuple(sizes[n] for n in dims), var.dtype)
+                axis = next((i for i, n in enumerate(dims) if n in shrinking), None)
+                d = _allocated_dataset(f, var.name, tuple(sizes[n] for n in dims), var.dtype, axis)
                 for i, dim in enumerate(dims):
                     d.dims[i].attach_scale(f[dim])
                 d.attrs["long_name"] = var.long_name
@@ -272,9 +295,35 @@ class ResultWriter:
     def finish(self) -> None:
         if not self.done.all():
             raise RuntimeError("finish() before every chunk is written")
+        for dim, count_name in self.layout.shrink:
+            self._shrink(dim, count_name)
         self.file.flush()
         self.file.attrs["status"] = "complete"
         self.file.flush()
+
+    def _shrink(self, dim: str, count_name: str) -> None:
+        """Cut dimension `dim` to the largest value of `count_name` (read in slabs: bounded memory)."""
+        counts = self.file[count_name]
+        largest = 0
+        step = max(1, (1 << 22) // max(1, int(np.prod(counts.shape[1:], dtype=np.int64))))
+        if counts.shape:
+            for start in range(0, counts.shape[0], step):
+                largest = max(largest, int(np.max(counts[start : start + step])))
+        else:
+            largest = int(counts[()])
+        size = len(self.file[dim])
+        new = max(1, min(size, largest))
+        if new == size:
+            return
+        for name, d in self.file.items():
+            if not isinstance(d, h5py.Dataset):
+                continue
+            if name == dim:
+                d.resize((new,))
+                continue
+            for axis, scale in enumerate(d.dims):
+                if len(scale) and scale[0].name.lstrip("/") == dim:
+                    d.resize(new, axis=axis)
 
     def close(self) -> None:
         if self.file.id.valid:

@@ -1,0 +1,258 @@
+"""Sweep kernels for `model: mpoint`: equilibria by batched multi-start Newton, their stability from the
+autodiff Jacobian, and trajectories, per grid point, batched with `vmap` like the tube3 kernels.
+
+Variables (branch: 0 is x = 0, then the other equilibria found by descending mean of x, NaN-padded and
+shrunk at the end to the largest number found anywhere on the grid; dof: x_1..x_{n-1}; mode: the
+2(n-1) eigenvalues by descending real part):
+x_eq (*axes, branch, dof), eq_residual (*axes, branch), eig_re, eig_im (*axes, branch, mode),
+stable (*axes, branch) int8, n_equilibria and n_converged (*axes) int32.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from hosejax.models import mpoint
+from hosejax.sweep.config import SweepConfig
+
+
+def model_of(cfg: SweepConfig) -> mpoint.MPoint:
+    return mpoint.MPoint(cfg.n_segments, cfg.mu_closure)
+
+
+def dims(cfg: SweepConfig) -> dict[str, int]:
+    d = cfg.n_segments - 1
+    return {"branch": cfg.search.max_roots, "dof": d, "mode": 2 * d}
+
+
+DIM_DOCS = {
+    "branch": "0: x = 0; then the other equilibria found, by descending mean of x",
+    "dof": "the dofs x_1 .. x_{n-1} of (4.1)",
+    "mode": "the 2(n-1) eigenvalues of the linearization, by descending real part",
+}
+
+
+def variables(cfg: SweepConfig):
+    from hosejax.sweep.kernels import Variable
+
+    f8, i1, i4 = np.dtype("f8"), np.dtype("i1"), np.dtype("i4")
+    out = [
+        Variable(
+            "x_eq", ("branch", "dof"), f8, "equilibrium x_1..x_{n-1} of (4.9) (NaN: no more found)"
+        ),
+        Variable("eq_residual", ("branch",), f8, "max |R(x_eq, 0, 0)| of the equilibrium"),
+        Variable(
+            "n_equilibria", (), i4, "distinct equilibria found in the box (may exceed branch)"
+        ),
+        Variable("n_converged", (), i4, "Newton starts that converged"),
+    ]
+    if "stability" in cfg.compute:
+        out += [
+            Variable(
+                "eig_re",
+                ("branch", "mode"),
+                f8,
+                "real part of the eigenvalues of the linearization",
+            ),
+            Variable("eig_im", ("branch", "mode"), f8, "imaginary part of the eigenvalues"),
+            Variable(
+                "stable", ("branch",), i1, "1 stable (every Re < 0), 0 unstable, -1 no equilibrium"
+            ),
+        ]
+    return tuple(out)
+
+
+def make_grid_kernel(cfg: SweepConfig):
+    from hosejax.sweep.kernels import _with_values
+
+    model = model_of(cfg)
+    names = cfg.axis_names
+    search = cfg.search
+    starts = jnp.asarray(search.start_points(model.dof))
+    with_stability = "stability" in cfg.compute
+
+    def one(values, fixed):
+        p = _with_values(fixed, names, values)
+        if with_stability:
+            a = mpoint.analyze(model, p, starts, search)
+        else:
+            from hosejax.analysis.roots import find_roots
+
+            r = find_roots(
+                lambda x: mpoint.steady_residual(model, x, p),
+                starts,
+                search,
+                first=jnp.zeros(model.dof),
+            )
+            a = {"x": r.x, "residual": r.residual, "count": r.count, "converged": r.converged}
+        out = {
+            "x_eq": a["x"],
+            "eq_residual": a["residual"],
+            "n_equilibria": a["count"],
+            "n_converged": a["converged"],
+        }
+        if with_stability:
+            out.update(eig_re=a["eig_re"], eig_im=a["eig_im"], stable=a["stable"])
+        return out
+
+    return jax.vmap(one, in_axes=(0, None))
+
+
+def trajectory_variables(cfg: SweepConfig):
+    from hosejax.sweep.kernels import Variable, base_trajectory_variables
+
+    out = []
+    for v in base_trajectory_variables():
+        if v.name in ("traj_x", "traj_xdot"):
+            v = Variable(
+                v.name,
+                ("time", "dof"),
+                v.dtype,
+                v.long_name.replace("x(tau) of (3.38)", "x_i(tau) of (4.9)"),
+            )
+        out.append(v)
+    return tuple(out)
+
+
+def make_trajectory_kernel(cfg: SweepConfig):
+    """Initial conditions: every dof starts at x0 with velocity xdot0 (a uniform stretch)."""
+    from hosejax.integrate import trajectories
+    from hosejax.sweep.kernels import _with_values
+
+    model = model_of(cfg)
+    names = cfg.axis_names
+    settings = trajectories.Settings.from_spec(cfg.trajectories)
+    sys = mpoint.system(model, jnp.asarray(cfg.search.start_points(model.dof)), cfg.search)
+    n, d = len(names), model.dof
+
+    def one(row, fixed):
+        p = _with_values(fixed, names, row[:n])
+        out = trajectories.solve_system(
+            sys, jnp.full(d, row[n]), jnp.full(d, row[n + 1]), p, settings
+        )
+        return {f"traj_{k}": v for k, v in out.items()}
+
+    return jax.vmap(one, in_axes=(0, None))
+
+
+# ---- the refinement study ---------------------------------------------------------------------------
+
+
+def refinement_variables(cfg: SweepConfig):
+    from hosejax.sweep.kernels import Variable
+
+    (axis,) = cfg.axis_names
+    f8, i4 = np.dtype("f8"), np.dtype("i4")
+    return (
+        Variable(
+            "h_used", (), f8, "segment length h of this (scaling, n): h, or L/n with L = n_0 h", "m"
+        ),
+        Variable("n_equilibria", (axis,), i4, "distinct equilibria found in the search box"),
+        Variable("n_stable", (axis,), i4, "stable equilibria among them"),
+        Variable("lead_re_x0", (axis,), f8, "largest real part of the eigenvalues at x = 0"),
+        Variable(
+            "stable_mean_x",
+            (axis,),
+            f8,
+            "mean stretch of the stable equilibrium with the largest mean x",
+        ),
+        Variable(
+            "x0_threshold", (), f8, f"{axis} where x = 0 loses stability (NaN if it does not)"
+        ),
+        Variable(
+            "hopf_first",
+            (),
+            f8,
+            f"first {axis} where a stable equilibrium loses stability to a complex pair (a Hopf point), "
+            "bisected between the samples",
+        ),
+    )
+
+
+def make_refinement_kernel(cfg: SweepConfig, n_segments: int):
+    """Kernel for one segment count: inputs (B, 1) = the scaling index (0 fixed h, 1 fixed length)."""
+    from hosejax.analysis.roots import Search
+
+    model = mpoint.MPoint(n_segments, cfg.mu_closure)
+    (axis,) = cfg.axis_names
+    values = jnp.asarray(cfg.axes[0].values)
+    search: Search = cfg.search
+    starts = jnp.asarray(search.start_points(model.dof))
+    h0, n0 = cfg.params["h"], cfg.n_segments_list[0]
+    length = n0 * h0
+    scalings = [cfg.scalings[i] for i in range(len(cfg.scalings))]
+    d = model.dof
+
+    def lead0(p):
+        ev = jnp.linalg.eigvals(
+            jax.jacfwd(lambda y: mpoint.vector_field(model, 0.0, y, p))(jnp.zeros(2 * d))
+        )
+        k = jnp.argmax(jnp.real(ev))
+        return jnp.real(ev)[k], jnp.imag(ev)[k]
+
+    def one(row, fixed):
+        which = row[0].astype(jnp.int32)
+        fixed_length = jnp.asarray([s == "fixed_length" for s in scalings])[which]
+        h = jnp.where(fixed_length, length / n_segments, h0)
+        base = dataclasses_replace(fixed, h=h)
+        at = jax.vmap(lambda v: dataclasses_replace(base, **{axis: v}))
+        points = at(values)
+        a = jax.vmap(lambda q: mpoint.analyze(model, q, starts, search))(points)
+        stable = a["stable"] == 1
+        mean_x = jnp.where(stable, jnp.mean(a["x"], axis=-1), -jnp.inf)
+        best = jnp.max(mean_x, axis=1)
+        lead = a["eig_re"][:, 0, 0]
+        # x = 0 threshold: the first sign change of its leading real part, refined by bisection
+        neg = lead < 0
+        change = neg[:-1] & ~neg[1:]
+        k = jnp.argmax(change)
+
+        def bisect(_, lohi):
+            lo, hi = lohi
+            mid = 0.5 * (lo + hi)
+            go_up = lead0(dataclasses_replace(base, **{axis: mid}))[0] < 0
+            return jnp.where(go_up, mid, lo), jnp.where(go_up, hi, mid)
+
+        lo, hi = jax.lax.fori_loop(0, 60, bisect, (values[k], values[k + 1]))
+        threshold = jnp.where(jnp.any(change), 0.5 * (lo + hi), jnp.nan)
+        # the first loss of stability of a stable equilibrium to a complex pair (a Hopf point), at the
+        # resolution of the axis: a sample with stable equilibria followed by one with fewer, where the
+        # leading eigenvalue of some equilibrium is a complex pair with positive real part
+        lead_all = jnp.where(jnp.isfinite(a["eig_re"][:, :, 0]), a["eig_re"][:, :, 0], -jnp.inf)
+        complex_up = jnp.any(
+            (lead_all > 0) & (jnp.abs(jnp.nan_to_num(a["eig_im"][:, :, 0])) > 1e-9), axis=1
+        )
+        n_stable = jnp.sum(stable, axis=1)
+        fewer = (n_stable[1:] < n_stable[:-1]) & complex_up[1:]
+        kh = jnp.argmax(fewer)
+
+        def bisect_hopf(
+            _, lohi
+        ):  # refine between the two samples: is the stable count still that at lo?
+            lo, hi = lohi
+            mid = 0.5 * (lo + hi)
+            am = mpoint.analyze(model, dataclasses_replace(base, **{axis: mid}), starts, search)
+            go_up = jnp.sum(am["stable"] == 1) >= n_stable[kh]
+            return jnp.where(go_up, mid, lo), jnp.where(go_up, hi, mid)
+
+        hlo, hhi = jax.lax.fori_loop(0, 40, bisect_hopf, (values[kh], values[kh + 1]))
+        hopf = jnp.where(jnp.any(fewer), 0.5 * (hlo + hhi), jnp.nan)
+        return {
+            "h_used": h,
+            "n_equilibria": a["count"],
+            "n_stable": jnp.sum(stable, axis=1).astype(jnp.int32),
+            "lead_re_x0": lead,
+            "stable_mean_x": jnp.where(jnp.isfinite(best), best, jnp.nan),
+            "x0_threshold": threshold,
+            "hopf_first": hopf,
+        }
+
+    return jax.vmap(one, in_axes=(0, None))
+
+
+def dataclasses_replace(p, **changes):
+    import dataclasses
+
+    return dataclasses.replace(p, **changes)

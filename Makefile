@@ -25,6 +25,13 @@ run: $(STAMP)
 	  $(BIN)/hosejax sweep $$config --force --quiet || exit $$?; \
 	  $(BIN)/hosejax plot sweeps/$$name.h5 || exit $$?; \
 	done
+	@# §5: a synthetic stereo experiment with known motion, tracked and analysed (the README's round trip)
+	$(BIN)/hosejax synth --out sweeps/synthetic --noise 2 --tilt 0.5 --force
+	$(BIN)/hosejax track --left sweeps/synthetic/left --right sweeps/synthetic/right \
+	  --rest-left sweeps/synthetic/rest_left.png --rest-right sweeps/synthetic/rest_right.png \
+	  --dt 1 --out sweeps/synthetic/snapshots.h5 --force --quiet
+	$(BIN)/hosejax koopman sweeps/synthetic/snapshots.h5 --out sweeps/synthetic/koopman.h5 --force
+	$(BIN)/hosejax plot sweeps/synthetic/koopman.h5
 	@echo "done: results (.h5) and figures (.png) are in sweeps/"
 
 ## The test suite (float64 everywhere; a few minutes on 2 cores).

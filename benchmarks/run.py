@@ -21,7 +21,9 @@ sys.path.insert(0, str(HERE))
 
 #: workload name -> module in benchmarks/ with run(quick: bool) -> dict
 WORKLOADS = {
+    "camera": "bench_camera",
     "equilibria": "bench_equilibria",
+    "koopman": "bench_koopman",
     "mpoint": "bench_mpoint",
     "trajectories": "bench_trajectories",
     "variational": "bench_variational",

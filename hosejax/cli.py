@@ -12,6 +12,8 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from hosejax.params import PARAMETER_INFO, PARAMETER_NAMES, THESIS_DEFAULTS, ParameterError
 from hosejax.plots.common import PlotError
 from hosejax.sweep.config import ConfigError
@@ -377,9 +379,15 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_plot(args) -> int:
+    from hosejax.plots import koopman as koopman_plots
     from hosejax.plots import plot_result
     from hosejax.sweep.store import open_result
 
+    if koopman_plots.is_koopman(args.result):
+        outdir = Path(args.out) if args.out else Path(args.result).parent
+        for path in koopman_plots.figures(Path(args.result), outdir):
+            print(path)
+        return 0
     with open_result(args.result) as result:
         outdir = Path(args.out) if args.out else result.path.parent
         for path in plot_result(result, outdir):
@@ -387,9 +395,36 @@ def _cmd_plot(args) -> int:
     return 0
 
 
+def _info_other(path: Path) -> bool:
+    """`info` for the snapshot and Koopman files (not sweep results); False if it is neither."""
+    import h5py
+
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        return False
+    with f:
+        kind = f.attrs.get("hosejax_kind")
+        if kind not in ("snapshots", "koopman"):
+            return False
+        print(f"{path}: hosejax {kind} file")
+        for key in sorted(f.attrs):
+            value = f.attrs[key]
+            text = " | ".join(map(str, value)) if isinstance(value, np.ndarray) else str(value)
+            if text:
+                print(f"  {key}: {text}")
+        print("  variables:")
+        for name, d in f.items():
+            dims = [dim[0].name.lstrip("/") if len(dim) else "?" for dim in d.dims]
+            print(f"    {name:<16} ({', '.join(dims)}) {d.dtype}")
+    return True
+
+
 def _cmd_info(args) -> int:
     from hosejax.sweep.store import open_result
 
+    if Path(args.result).exists() and _info_other(Path(args.result)):
+        return 0
     with open_result(args.result) as r:
         a = r.attrs
         done, total = r.tasks
@@ -419,6 +454,215 @@ def _cmd_info(args) -> int:
             f"{float(a.get('points_per_s', 0)):,.0f} points/s"
         )
     return 0
+
+
+# ---- camera pipeline and Koopman analysis (§5) ---------------------------------------------------
+
+
+def _cmd_track(args) -> int:
+    from hosejax.camera.pipeline import Trial, track, write_snapshots
+    from hosejax.h5files import check_output
+
+    lists = [args.left, args.right, args.rest_left, args.rest_right]
+    if len({len(v) for v in lists}) != 1:
+        raise UsageError(
+            "give --left, --right, --rest-left and --rest-right once per trial "
+            f"(got {', '.join(str(len(v)) for v in lists)})"
+        )
+    out = check_output(Path(args.out), args.force, "snapshot")  # before the work, not after
+    trials = [Trial(Path(a), Path(b), Path(c), Path(d)) for a, b, c, d in zip(*lists, strict=True)]
+    log = None if args.quiet else (lambda msg: print(msg, file=sys.stderr))
+    if args.refine < 0 or args.smooth < 0:
+        raise UsageError("--refine and --smooth must be >= 0")
+    snaps = track(
+        trials,
+        args.dt,
+        args.angle,
+        args.points,
+        args.scale,
+        args.threshold,
+        args.min_rows,
+        log,
+        refine=args.refine,
+        smooth=args.smooth,
+    )
+    write_snapshots(out, snaps, force=args.force)
+    ntrial, nframe, npoint, _ = snaps.xyz.shape
+    lost = int((~snaps.valid).sum())
+    print(
+        f"wrote {out}: {ntrial} trial(s) x {nframe} frames x {npoint} points, xyz in {snaps.units}"
+        + (f" ({lost} point-frames past the tube's end are NaN)" if lost else "")
+        + f"; analyse it with: hosejax koopman {out}"
+    )
+    return 0
+
+
+def _dmd_settings(args):
+    from hosejax.koopman.dmd import DMDSettings
+
+    rank, auto = None, False
+    if args.rank is not None:
+        if args.rank == "auto":
+            auto = True
+        else:
+            try:
+                rank = int(args.rank)
+            except ValueError:
+                raise UsageError(
+                    f"--rank expects a whole number or 'auto', got {args.rank!r}"
+                ) from None
+    if args.rank is not None and args.energy is not None:
+        raise UsageError("give --rank or --energy, not both")
+    try:
+        return DMDSettings(method=args.method, rank=rank, energy=args.energy, auto=auto)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
+def _cmd_koopman(args) -> int:
+    from hosejax.h5files import check_output
+    from hosejax.koopman.files import analyse, write_koopman
+    from hosejax.plots.koopman import leading_modes
+
+    settings = _dmd_settings(args)
+    out = Path(args.out) if args.out else Path(args.snapshots).with_name("koopman.h5")
+    check_output(out, args.force, "Koopman")
+    a = analyse(Path(args.snapshots), settings)
+    write_koopman(out, a, settings, force=args.force)
+    for ws in a["warnings"]:
+        for w in ws:
+            print(f"hosejax: warning: {w}", file=sys.stderr)
+    print(
+        f"{settings.method} DMD of {a['source']} (dt = {a['dt']:g} s, Nyquist {0.5 / a['dt']:g} Hz):"
+    )
+    for t in range(a["eigenvalues"].shape[0]):
+        eig, norms = a["eigenvalues"][t], a["mode_norms"][t]
+        mean = int(a["mean_mode"][t])
+        print(
+            f"  trial {t}: rank {int(a['rank'][t])}, condition number {float(a['cond'][t]):.3g}, "
+            f"mean mode {mean} (lambda = {eig[mean].real:.6f}{eig[mean].imag:+.6f}i)"
+        )
+        for j in leading_modes(eig, norms, mean):
+            print(
+                f"    mode {j:>3}: |lambda| {abs(eig[j]):.6f}, omega {abs(a['omega'][t][j]):.6g} rad/s "
+                f"= {abs(a['hz'][t][j]):.6g} Hz, growth {a['growth'][t][j]:+.3g} 1/s, norm {norms[j]:.4g}"
+            )
+    print(f"wrote {out}; plot it with: hosejax plot {out}")
+    return 0
+
+
+def _cmd_synth(args) -> int:
+    from hosejax.camera import synth
+
+    if args.frames < 3:
+        raise UsageError(f"--frames must be at least 3, got {args.frames}")
+    if args.nodes not in (1, 2, 3):
+        raise UsageError(f"--nodes must be 1, 2 or 3 (Fig 5.7), got {args.nodes}")
+    if not args.dt > 0:
+        raise UsageError(f"--dt must be > 0 seconds, got {args.dt}")
+    if args.noise < 0:
+        raise UsageError(f"--noise must be >= 0, got {args.noise}")
+    second = None
+    if args.second_omega is not None:
+        second = dict(
+            omega=args.second_omega, nodes=args.second_nodes, amplitude=args.second_amplitude
+        )
+    truth = synth.rigid_rotation(
+        n_frames=args.frames,
+        dt=args.dt,
+        omega=args.omega,
+        nodes=args.nodes,
+        amplitude=args.amplitude,
+        second_mode=second,
+    )
+    rendered = synth.render(
+        truth["x"],
+        truth["y"],
+        angle_deg=args.angle,
+        noise=args.noise,
+        tilt_deg=args.tilt,
+        seed=args.seed,
+    )
+    paths = synth.write_experiment(Path(args.out), rendered, truth, overwrite=args.force)
+    out = Path(args.out)
+    nyquist = 0.5 / args.dt
+    print(
+        f"wrote {args.frames} stereo frames of a tube rotating at {args.omega:g} rad/s "
+        f"({args.omega / (2 * math.pi):.4g} Hz; Nyquist {nyquist:g} Hz), {args.nodes} node(s)"
+        + (
+            f", plus a {args.second_nodes}-node mode at {args.second_omega:g} rad/s"
+            if second is not None
+            else ""
+        )
+        + f", into {out}/"
+    )
+    print(f"  true centrelines: {paths.get('truth', out / 'truth.npz')}")
+    print(
+        f"  next: hosejax track --left {out}/left --right {out}/right --rest-left {out}/rest_left.png "
+        f"--rest-right {out}/rest_right.png --dt {args.dt:g} --angle {args.angle:g} --out {out}/snapshots.h5"
+    )
+    return 0
+
+
+def _add_synth_parser(sub) -> None:
+    sy = sub.add_parser(
+        "synth",
+        help="render a synthetic stereo experiment with known motion (for checking the pipeline)",
+        description="Render the two cameras' frames and rest frames of a hanging tube rotating rigidly "
+        "about the vertical with 1, 2 or 3 nodes (Fig 5.7), with camera noise and tilt, and write the "
+        "true centrelines beside them.",
+    )
+    sy.add_argument("--out", required=True, metavar="DIR", help="folder to create")
+    sy.add_argument("--frames", type=_count, default=69, metavar="N", help="default 69 (as §5.5.2)")
+    sy.add_argument("--dt", type=_number, default=1.0, metavar="SECONDS", help="default 1")
+    sy.add_argument(
+        "--omega",
+        type=_number,
+        default=0.5,
+        metavar="RAD_PER_S",
+        help="rotation rate (default 0.5 rad/s)",
+    )
+    sy.add_argument("--nodes", type=_count, default=1, metavar="K", help="1, 2 or 3 (default 1)")
+    sy.add_argument(
+        "--amplitude",
+        type=_number,
+        default=20.0,
+        metavar="PX",
+        help="largest deflection (default 20 px)",
+    )
+    sy.add_argument(
+        "--second-omega",
+        type=_number,
+        default=None,
+        metavar="RAD_PER_S",
+        help="add a second rotating mode at this rate",
+    )
+    sy.add_argument(
+        "--second-nodes", type=_count, default=2, metavar="K", help="its nodes (default 2)"
+    )
+    sy.add_argument(
+        "--second-amplitude",
+        type=_number,
+        default=8.0,
+        metavar="PX",
+        help="its size (default 8 px)",
+    )
+    sy.add_argument(
+        "--noise",
+        type=_number,
+        default=0.0,
+        metavar="SIGMA",
+        help="camera noise, grey levels (default 0)",
+    )
+    sy.add_argument(
+        "--angle", type=_number, default=30.0, metavar="DEG", help="angle between the cameras"
+    )
+    sy.add_argument(
+        "--tilt", type=_number, default=0.0, metavar="DEG", help="camera tilt (default 0)"
+    )
+    sy.add_argument("--seed", type=_count, default=0, metavar="N", help="noise seed")
+    sy.add_argument("--force", action="store_true", help="replace an existing folder")
+    sy.set_defaults(func=_cmd_synth)
 
 
 # ---- entry point ------------------------------------------------------------------------------
@@ -509,6 +753,116 @@ def build_parser() -> argparse.ArgumentParser:
     )
     info.add_argument("result", metavar="RESULT.h5")
     info.set_defaults(func=_cmd_info)
+
+    tr = sub.add_parser(
+        "track",
+        help="stereo image folders -> 3-D snapshot tensor (thesis §5.2-5.5)",
+        description="Centrelines of the tube in every frame of both cameras (5.1), rest correction, "
+        "stereo 3-D (5.3)-(5.5) and arc-length tracking (5.23)-(5.24), into an HDF5 snapshot file. "
+        "Repeat the four folder/file options once per trial to put several trials in one file.",
+    )
+    tr.add_argument(
+        "--left", action="append", required=True, metavar="DIR", help="left camera frames"
+    )
+    tr.add_argument(
+        "--right", action="append", required=True, metavar="DIR", help="right camera frames"
+    )
+    tr.add_argument(
+        "--rest-left", action="append", required=True, metavar="FILE", help="left camera rest frame"
+    )
+    tr.add_argument(
+        "--rest-right",
+        action="append",
+        required=True,
+        metavar="FILE",
+        help="right camera rest frame",
+    )
+    tr.add_argument(
+        "--dt", type=_number, required=True, metavar="SECONDS", help="time between frames"
+    )
+    tr.add_argument(
+        "--angle",
+        type=_number,
+        default=30.0,
+        metavar="DEG",
+        help="angle between the cameras (default 30)",
+    )
+    tr.add_argument(
+        "--points",
+        type=_count,
+        default=100,
+        metavar="N",
+        help="points along the tube (default 100)",
+    )
+    tr.add_argument(
+        "--scale",
+        type=_number,
+        default=None,
+        metavar="L",
+        help="length per pixel (default: stay in pixels)",
+    )
+    tr.add_argument(
+        "--threshold",
+        type=_number,
+        default=None,
+        metavar="V",
+        help="intensity between background and tube (default: automatic, Otsu)",
+    )
+    tr.add_argument(
+        "--min-rows",
+        type=_count,
+        default=None,
+        metavar="K",
+        help="a frame with fewer tube rows is an error (default: a tenth of the rows)",
+    )
+    tr.add_argument(
+        "--refine",
+        type=_count,
+        default=1,
+        metavar="K",
+        help="sub-pixel refinement passes of each row's centre (default 1; 0: the thesis's fit (5.1) alone)",
+    )
+    tr.add_argument(
+        "--smooth",
+        type=_number,
+        default=2.0,
+        metavar="ROWS",
+        help="Gaussian smoothing (rows) used only to measure the arc length (default 2; 0: (5.23) on the raw centreline)",
+    )
+    tr.add_argument("--out", default="snapshots.h5", metavar="FILE", help="default snapshots.h5")
+    tr.add_argument("--force", action="store_true", help="replace an existing output file")
+    tr.add_argument("--quiet", action="store_true")
+    tr.set_defaults(func=_cmd_track)
+
+    ko = sub.add_parser(
+        "koopman",
+        help="Koopman modes and frequencies (DMD) of a snapshot file, batched over trials",
+        description="Koopman/DMD analysis of every trial of a snapshot file in one vmapped kernel: "
+        "the thesis's companion-matrix Arnoldi method (5.13)-(5.22), SVD-based DMD or exact DMD.",
+    )
+    ko.add_argument("snapshots", metavar="SNAPSHOTS.h5")
+    ko.add_argument(
+        "--method", choices=("companion", "svd", "exact"), default="svd", help="default svd"
+    )
+    ko.add_argument(
+        "--rank",
+        default=None,
+        metavar="R|auto",
+        help="truncation rank, or auto (Gavish-Donoho optimal hard threshold)",
+    )
+    ko.add_argument(
+        "--energy",
+        type=_number,
+        default=None,
+        metavar="F",
+        help="keep the singular values holding this fraction of the energy",
+    )
+    ko.add_argument(
+        "--out", default=None, metavar="FILE", help="default koopman.h5 beside the snapshots"
+    )
+    ko.add_argument("--force", action="store_true", help="replace an existing output file")
+    ko.set_defaults(func=_cmd_koopman)
+    _add_synth_parser(sub)
     return parser
 
 
@@ -536,6 +890,14 @@ def _enable_compilation_cache() -> None:
         pass
 
 
+def _input_errors() -> tuple[type[Exception], ...]:
+    from hosejax.camera.images import CameraError
+    from hosejax.h5files import OutputError
+    from hosejax.koopman.files import KoopmanError
+
+    return (CameraError, OutputError, KoopmanError)
+
+
 def main(argv: list[str] | None = None) -> int:
     _enable_compilation_cache()
     parser = build_parser()
@@ -545,7 +907,15 @@ def main(argv: list[str] | None = None) -> int:
             parser.print_help(sys.stderr)
             return EXIT_USAGE
         return args.func(args)
-    except (UsageError, ParameterError, ConfigError, SweepError, ResultError, PlotError) as err:
+    except (
+        UsageError,
+        ParameterError,
+        ConfigError,
+        SweepError,
+        ResultError,
+        PlotError,
+        *_input_errors(),
+    ) as err:
         print(f"hosejax: error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except SweepInterrupted as err:

@@ -213,7 +213,12 @@ def mpoint_static_roots(n, closure, fixed, **p):
     the numerator of R_{n-1}(x, 0, 0) as a polynomial in x_{n-1} (numpy.roots), minus its poles."""
     _, scaled, (X, Xp, Xpp), symbols = mpoint_derivation(n, closure)
     values = dict(zip(symbols, (p[k] for k in PARAMS), strict=False))
-    law = scaled[-1].subs({s: 0 for s in (*Xp, *Xpp)}).subs(dict(zip(X[:-1], fixed, strict=False))).subs(values)
+    law = (
+        scaled[-1]
+        .subs({s: 0 for s in (*Xp, *Xpp)})
+        .subs(dict(zip(X[:-1], fixed, strict=False)))
+        .subs(values)
+    )
     num, den = sp.fraction(sp.together(sp.nsimplify(law, rational=True)))
     roots = np.roots([float(c) for c in sp.Poly(sp.expand(num), X[-1]).all_coeffs()])
     real = roots[np.abs(roots.imag) < 1e-9 * np.maximum(1, np.abs(roots))].real

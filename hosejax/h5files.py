@@ -1,0 +1,92 @@
+"""Small helpers shared by the HDF5 files that are written in one go (snapshots, Koopman results).
+
+A file is written under a temporary name in the target's folder and renamed into place only when it is
+complete, so a failure (bad input found late, Ctrl-C, a full disk) never leaves a half-written file and
+never damages an existing one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+
+class OutputError(ValueError):
+    """The output cannot be written as asked (exists without --force, folder missing, ...)."""
+
+
+def check_output(path: Path, force: bool, what: str) -> Path:
+    path = Path(path)
+    if path.suffix not in (".h5", ".hdf5", ".nc"):
+        raise OutputError(f"{path}: give the {what} file a name ending in .h5")
+    if path.exists() and not force:
+        raise OutputError(f"{path} exists; use --force to replace it, or choose another --out")
+    if not path.parent.exists():
+        raise OutputError(f"{path.parent}: no such folder for the {what} file; create it first")
+    return path
+
+
+@contextlib.contextmanager
+def atomic_h5(path: Path):
+    """Yield an open h5py.File at a temporary name next to `path`; renamed to `path` on success."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as f:
+            yield f
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def provenance(f: h5py.File, kind: str) -> None:
+    """Global attributes every hosejax file carries."""
+    import jax
+
+    import hosejax
+    from hosejax.sweep.store import _git_commit
+
+    f.attrs["hosejax_kind"] = kind
+    f.attrs["hosejax_version"] = hosejax.__version__
+    f.attrs["jax_version"] = jax.__version__
+    f.attrs["created"] = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    f.attrs["command"] = " ".join(["hosejax", *sys.argv[1:]]) if sys.argv else ""
+    commit = _git_commit()
+    if commit:
+        f.attrs["git_commit"] = commit
+
+
+def dimension(
+    f: h5py.File, name: str, values, units: str = "", long_name: str = ""
+) -> h5py.Dataset:
+    """A coordinate variable (a dimension scale) that xarray reads as a named dimension."""
+    ds = f.create_dataset(name, data=np.asarray(values))
+    ds.make_scale(name)
+    if units:
+        ds.attrs["units"] = units
+    if long_name:
+        ds.attrs["long_name"] = long_name
+    return ds
+
+
+def variable(
+    f: h5py.File, name: str, data, dims: tuple[str, ...], units: str = "", long_name: str = ""
+):
+    """A data variable with its dimensions attached (the scales must exist)."""
+    ds = f.create_dataset(name, data=np.asarray(data))
+    for i, d in enumerate(dims):
+        ds.dims[i].attach_scale(f[d])
+    if units:
+        ds.attrs["units"] = units
+    if long_name:
+        ds.attrs["long_name"] = long_name
+    return ds

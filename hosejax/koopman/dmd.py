@@ -513,12 +513,14 @@ def warnings_for(
     *,
     labels: Sequence[str] | None = None,
     nyquist_margin: float = 0.05,
+    nyquist_share: float = 0.05,
 ) -> list[str]:
     """Host-side checks of a `dmd` (one trial) or `dmd_batch` result; one message per problem found.
 
     Each message names the trial (`labels[i]`, default "trial i", or "the snapshots" for one trial),
     the problem and the fix:
-    - a mode within `nyquist_margin` (5%) of the Nyquist frequency pi/dt rad/s = 1/(2 dt) Hz (aliased
+    - a mode within `nyquist_margin` (5%) of the Nyquist frequency pi/dt rad/s = 1/(2 dt) Hz, of norm at
+      least `nyquist_share` (5%) of the largest mode other than the mean (noise modes fill the band) (aliased
       or undersampled: sample faster);
     - the companion method on an ill-conditioned snapshot matrix: (5.22) squares cond, so when
       cond**2 * eps > 1e-6 (cond > ~6.7e4, `COMPANION_COND_LIMIT`) or the columns are dependent its
@@ -601,7 +603,12 @@ def warnings_for(
                     )
         finite = np.isfinite(lam)
         hz = np.abs(np.angle(lam[finite])) / (2.0 * np.pi * dt)
-        near = hz >= (1.0 - nyquist_margin) * nyquist_hz
+        # only modes that matter: at least `nyquist_share` of the largest mode other than the mean
+        # (noise fills the whole band, Nyquist included, with tiny modes)
+        fn = norms[finite]
+        others = np.abs(lam[finite] - 1.0) > 1e-6
+        scale = np.max(fn[others]) if np.any(others) else np.max(fn, initial=0.0)
+        near = (hz >= (1.0 - nyquist_margin) * nyquist_hz) & (fn >= nyquist_share * scale)
         if np.any(near):
             j = int(np.argmax(np.where(near, norms[finite], -np.inf)))
             out.append(

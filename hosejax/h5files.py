@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import datetime
 import os
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -48,19 +49,38 @@ def atomic_h5(path: Path):
             os.unlink(tmp)
 
 
+def git_commit() -> str | None:
+    """The checkout's commit (with `-dirty` for uncommitted changes), or None outside a git checkout."""
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
+        )
+        if head.returncode != 0:
+            return None
+        dirty = subprocess.run(
+            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
+        return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
 def provenance(f: h5py.File, kind: str) -> None:
-    """Global attributes every hosejax file carries."""
+    """Global attributes every hosejax file carries: kind, versions, creation time, command, commit."""
     import jax
 
     import hosejax
-    from hosejax.sweep.store import _git_commit
 
     f.attrs["hosejax_kind"] = kind
     f.attrs["hosejax_version"] = hosejax.__version__
     f.attrs["jax_version"] = jax.__version__
     f.attrs["created"] = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     f.attrs["command"] = " ".join(["hosejax", *sys.argv[1:]]) if sys.argv else ""
-    commit = _git_commit()
+    commit = git_commit()
     if commit:
         f.attrs["git_commit"] = commit
 

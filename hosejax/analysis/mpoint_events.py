@@ -19,13 +19,11 @@ two samples, can be missed: raise `num`.
 
 from __future__ import annotations
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.analysis.events import Event
+from hosejax.analysis.events import Event, _at
 from hosejax.analysis.roots import Search, newton
 from hosejax.models import mpoint
 from hosejax.params import Tube3Params
@@ -35,15 +33,10 @@ __all__ = ["scan"]
 _BISECTION_STEPS = 45
 
 
-def _at(p, axis, v):
-    return dataclasses.replace(p, **{axis: v})
-
-
 class _Kernels:
     def __init__(self, model: mpoint.MPoint, p: Tube3Params, axis: str, search: Search):
         self.model, self.axis, self.search = model, axis, search
         starts = jnp.asarray(search.start_points(model.dof))
-        d = model.dof
 
         def analyze(v, p):
             return mpoint.analyze(model, _at(p, axis, v), starts, search)
@@ -60,10 +53,7 @@ class _Kernels:
                 return r * factor
 
             x, res = newton(deflated, guess, search.max_iterations)  # res of the deflated residual
-            y0 = jnp.concatenate([x, jnp.zeros(d)])
-            ev = jnp.linalg.eigvals(jax.jacfwd(lambda y: mpoint.vector_field(model, 0.0, y, q))(y0))
-            k = jnp.argmax(jnp.real(ev))
-            return x, res, jnp.real(ev)[k], jnp.imag(ev)[k]
+            return (x, res, *mpoint.leading_eigenvalue(model, x, q))
 
         self.analyze = jax.jit(jax.vmap(analyze, in_axes=(0, None)))
         self.follow = jax.jit(follow)

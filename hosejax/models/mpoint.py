@@ -53,6 +53,7 @@ __all__ = [
     "vector_field",
     "steady_residual",
     "linearization",
+    "leading_eigenvalue",
 ]
 
 CLOSURES = ("uniform", "momentum")
@@ -208,6 +209,13 @@ def linearization(model: MPoint, x, p: Tube3Params):
     lower = -jnp.linalg.solve(M, jnp.concatenate([K, C], axis=1))
     upper = jnp.concatenate([jnp.zeros((d, d)), jnp.eye(d)], axis=1)
     return jnp.concatenate([upper, lower], axis=0)
+
+
+def leading_eigenvalue(model: MPoint, x, p: Tube3Params):
+    """(Re, Im) of the eigenvalue with the largest real part of the linearization at the equilibrium x."""
+    ev = jnp.linalg.eigvals(linearization(model, x, p))
+    k = jnp.argmax(jnp.real(ev))
+    return jnp.real(ev)[k], jnp.imag(ev)[k]
 
 
 def analyze(model: MPoint, p: Tube3Params, starts, search) -> dict:

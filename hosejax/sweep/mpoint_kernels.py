@@ -10,6 +10,8 @@ stable (*axes, branch) int8, n_equilibria and n_converged (*axes) int32.
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -185,19 +187,15 @@ def make_refinement_kernel(cfg: SweepConfig, n_segments: int):
     scalings = [cfg.scalings[i] for i in range(len(cfg.scalings))]
     d = model.dof
 
-    def lead0(p):
-        ev = jnp.linalg.eigvals(
-            jax.jacfwd(lambda y: mpoint.vector_field(model, 0.0, y, p))(jnp.zeros(2 * d))
-        )
-        k = jnp.argmax(jnp.real(ev))
-        return jnp.real(ev)[k], jnp.imag(ev)[k]
+    def lead0(p):  # x = 0 is always an equilibrium
+        return mpoint.leading_eigenvalue(model, jnp.zeros(d), p)
 
     def one(row, fixed):
         which = row[0].astype(jnp.int32)
         fixed_length = jnp.asarray([s == "fixed_length" for s in scalings])[which]
         h = jnp.where(fixed_length, length / n_segments, h0)
-        base = dataclasses_replace(fixed, h=h)
-        at = jax.vmap(lambda v: dataclasses_replace(base, **{axis: v}))
+        base = dataclasses.replace(fixed, h=h)
+        at = jax.vmap(lambda v: dataclasses.replace(base, **{axis: v}))
         points = at(values)
         a = jax.vmap(lambda q: mpoint.analyze(model, q, starts, search))(points)
         stable = a["stable"] == 1
@@ -212,7 +210,7 @@ def make_refinement_kernel(cfg: SweepConfig, n_segments: int):
         def bisect(_, lohi):
             lo, hi = lohi
             mid = 0.5 * (lo + hi)
-            go_up = lead0(dataclasses_replace(base, **{axis: mid}))[0] < 0
+            go_up = lead0(dataclasses.replace(base, **{axis: mid}))[0] < 0
             return jnp.where(go_up, mid, lo), jnp.where(go_up, hi, mid)
 
         lo, hi = jax.lax.fori_loop(0, 60, bisect, (values[k], values[k + 1]))
@@ -233,7 +231,7 @@ def make_refinement_kernel(cfg: SweepConfig, n_segments: int):
         ):  # refine between the two samples: is the stable count still that at lo?
             lo, hi = lohi
             mid = 0.5 * (lo + hi)
-            am = mpoint.analyze(model, dataclasses_replace(base, **{axis: mid}), starts, search)
+            am = mpoint.analyze(model, dataclasses.replace(base, **{axis: mid}), starts, search)
             go_up = jnp.sum(am["stable"] == 1) >= n_stable[kh]
             return jnp.where(go_up, mid, lo), jnp.where(go_up, hi, mid)
 
@@ -250,9 +248,3 @@ def make_refinement_kernel(cfg: SweepConfig, n_segments: int):
         }
 
     return jax.vmap(one, in_axes=(0, None))
-
-
-def dataclasses_replace(p, **changes):
-    import dataclasses
-
-    return dataclasses.replace(p, **changes)

@@ -21,16 +21,15 @@ so a process killed at any moment (SIGKILL included) leaves a file whose metadat
 from __future__ import annotations
 
 import dataclasses
-import datetime as _dt
 import json
 import os
-import subprocess
 from pathlib import Path
 
 import h5py
 import numpy as np
 from h5py import h5d, h5p, h5s, h5t
 
+from hosejax import h5files
 from hosejax.sweep.config import SweepConfig
 from hosejax.sweep.grid import flat_range_slabs
 
@@ -42,25 +41,6 @@ _BOOK = "_hosejax"
 
 class ResultError(ValueError):
     """A result file that cannot be used as asked (missing, damaged, or not a hosejax result)."""
-
-
-def _git_commit() -> str | None:
-    here = Path(__file__).resolve().parent
-    try:
-        head = subprocess.run(
-            ["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
-        )
-        if head.returncode != 0:
-            return None
-        dirty = subprocess.run(
-            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-        )
-        return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
-    except (OSError, subprocess.SubprocessError):
-        return None
 
 
 def _allocated_dataset(
@@ -150,7 +130,6 @@ class ResultWriter:
         devices: str,
         jax_version: str,
     ) -> ResultWriter:
-        from hosejax import __version__
 
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -171,7 +150,7 @@ class ResultWriter:
                 )
                 book.attrs["format_version"] = FORMAT_VERSION
                 a = f.attrs
-                a["hosejax_version"] = __version__
+                h5files.provenance(f, "sweep")
                 a["model"] = cfg.model
                 a["name"] = cfg.name
                 a["description"] = cfg.description
@@ -182,12 +161,8 @@ class ResultWriter:
                     a["fold_axis"] = cfg.fold_axis
                 for k, v in cfg.params.items():
                     a[f"param_{k}"] = float(v)
-                a["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
                 a["jax_version"] = jax_version
                 a["devices"] = devices
-                commit = _git_commit()
-                if commit:
-                    a["git_commit"] = commit
                 a["elapsed_s"] = 0.0
                 a["points_per_s"] = 0.0
                 a["compile_s"] = 0.0

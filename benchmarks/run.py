@@ -22,6 +22,7 @@ sys.path.insert(0, str(HERE))
 #: workload name -> module in benchmarks/ with run(quick: bool) -> dict
 WORKLOADS = {
     "camera": "bench_camera",
+    "distributed": "bench_distributed",
     "equilibria": "bench_equilibria",
     "koopman": "bench_koopman",
     "mpoint": "bench_mpoint",

@@ -17,7 +17,8 @@ import numpy as np
 from hosejax.params import PARAMETER_INFO, PARAMETER_NAMES, THESIS_DEFAULTS, ParameterError
 from hosejax.plots.common import PlotError
 from hosejax.sweep.config import ConfigError
-from hosejax.sweep.runner import SweepError, SweepInterrupted
+from hosejax.sweep.distributed import DistributedError
+from hosejax.sweep.runner import SweepError, SweepIncomplete, SweepInterrupted
 from hosejax.sweep.store import ResultError
 
 EXIT_FAILURE = 1
@@ -346,6 +347,7 @@ def _cmd_scan(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
+    from hosejax.sweep import distributed
     from hosejax.sweep.config import load_config
     from hosejax.sweep.runner import run_sweep
 
@@ -353,15 +355,39 @@ def _cmd_sweep(args) -> int:
     out = Path(args.out) if args.out else cfg.output
     if args.out and out.suffix not in (".h5", ".nc", ".hdf5"):
         raise UsageError(f"--out {args.out}: give a file name ending in .h5")
+    if args.single_process and args.coordinator is not None:
+        raise UsageError("--single-process and --coordinator exclude each other")
+    if args.heartbeat_timeout < 1:
+        raise UsageError(f"--heartbeat-timeout must be at least 1 s, got {args.heartbeat_timeout}")
+    group = None
+    if not args.single_process:  # the flags, else a cluster launcher's environment (srun, mpirun)
+        group = distributed.initialize(
+            args.coordinator,
+            args.num_processes,
+            args.process_id,
+            heartbeat_timeout_s=args.heartbeat_timeout,
+            log=lambda msg: print(f"hosejax: {msg}", file=sys.stderr),
+        )
 
     # Ctrl-C and SIGTERM stop the run cleanly between chunks (see run_sweep)
-    summary = run_sweep(
-        cfg,
-        out,
-        resume=args.resume,
-        force=args.force,
-        progress=not args.quiet and sys.stderr.isatty(),
-    )
+    try:
+        summary = run_sweep(
+            cfg,
+            out,
+            resume=args.resume,
+            force=args.force,
+            progress=not args.quiet and sys.stderr.isatty(),
+            processes=group,
+        )
+    finally:
+        if group is not None:
+            distributed.leave(group)
+    if summary.status == "part":
+        print(
+            f"process {group.process_id} of {group.num_processes}: wrote {summary.computed_tasks} "
+            f"chunks to {summary.part} in {summary.elapsed_s:.1f} s; process 0 assembles {summary.path}"
+        )
+        return 0
     if summary.computed_tasks == 0 and summary.status == "complete":
         print(
             f"{summary.path} is already complete; nothing to do (plot it with: hosejax plot {summary.path})"
@@ -374,6 +400,24 @@ def _cmd_sweep(args) -> int:
         f"wrote {summary.path}: {summary.work} in {summary.elapsed_s:.1f} s "
         f"(on {summary.devices}{rate}; compile {summary.compile_s:.1f} s{resumed}); "
         f"plot it with: hosejax plot {summary.path}"
+    )
+    return 0
+
+
+def _cmd_merge(args) -> int:
+    from hosejax.sweep.runner import merge_parts
+
+    writer, taken = merge_parts(Path(args.result))
+    missing = writer.missing.size
+    if missing:
+        raise SweepIncomplete(
+            f"{writer.path}: took {taken} chunks from the parts, but {missing} of {writer.done.size} "
+            "are missing (a process did not finish); finish it with: hosejax sweep CONFIG --resume "
+            f"--out {writer.path}"
+        )
+    print(
+        f"wrote {writer.path}: complete ({taken} chunks taken from the parts, which were removed); "
+        f"plot it with: hosejax plot {writer.path}"
     )
     return 0
 
@@ -733,7 +777,40 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--resume", action="store_true", help="continue an interrupted result file")
     sweep.add_argument("--force", action="store_true", help="overwrite an existing result file")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    multi = sweep.add_argument_group(
+        "multi-process runs (jax.distributed; see the README)",
+        "Start N processes with the same CONFIG and --coordinator, each with its own --process-id. "
+        "Under srun or mpirun these come from the environment and the flags can be left out.",
+    )
+    multi.add_argument(
+        "--coordinator", metavar="HOST:PORT", help="host of process 0 and a free port on it"
+    )
+    multi.add_argument("--num-processes", type=_count, metavar="N", help="how many processes")
+    multi.add_argument("--process-id", type=_count, metavar="I", help="this process, 0 to N-1")
+    multi.add_argument(
+        "--heartbeat-timeout",
+        type=_count,
+        default=100,
+        metavar="S",
+        help="seconds without a heartbeat after which a process counts as dead and its chunks as "
+        "missing (default 100)",
+    )
+    multi.add_argument(
+        "--single-process",
+        action="store_true",
+        help="run alone even inside a cluster launcher's environment (srun, mpirun)",
+    )
     sweep.set_defaults(func=_cmd_sweep)
+
+    merge = sub.add_parser(
+        "merge",
+        help="assemble the result of a multi-process sweep from its parts",
+        description="Assemble RESULT.h5 from the part files a multi-process sweep left in "
+        "RESULT.h5.parts/ (process 0 does this itself at the end of a run). The result is complete, "
+        "and the parts are removed, only when every chunk is present.",
+    )
+    merge.add_argument("result", metavar="RESULT.h5")
+    merge.set_defaults(func=_cmd_merge)
 
     plot = sub.add_parser(
         "plot",
@@ -913,6 +990,7 @@ def main(argv: list[str] | None = None) -> int:
         ConfigError,
         SweepError,
         ResultError,
+        DistributedError,
         PlotError,
         *_input_errors(),
     ) as err:
@@ -921,6 +999,9 @@ def main(argv: list[str] | None = None) -> int:
     except SweepInterrupted as err:
         print(f"hosejax: {err}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except SweepIncomplete as err:
+        print(f"hosejax: {err}", file=sys.stderr)
+        return EXIT_FAILURE
     except KeyboardInterrupt:
         print("hosejax: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

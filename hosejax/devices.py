@@ -1,8 +1,8 @@
 """Devices and sharding for batched kernels.
 
 On the CPU a plain `vmap` runs on one core. hosejax therefore asks JAX, when it is imported, for as many
-CPU devices as the machine has cores (`jax_num_cpu_devices`), and shards every batch over all local
-devices. Set ``HOSEJAX_CPU_DEVICES=N`` to choose another number (``1`` turns sharding off on the CPU);
+CPU devices as the process may use cores (its CPU affinity, which `srun`, `taskset` and containers
+set; `jax_num_cpu_devices`), and shards every batch over all local devices. Set ``HOSEJAX_CPU_DEVICES=N`` to choose another number (``1`` turns sharding off on the CPU);
 an explicit ``--xla_force_host_platform_device_count`` in ``XLA_FLAGS`` is respected as well.
 """
 
@@ -29,7 +29,10 @@ def _requested_cpu_devices() -> int | None:
         return n
     if "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
         return None  # the user chose already
-    return os.cpu_count() or 1
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def configure_cpu_devices() -> None:

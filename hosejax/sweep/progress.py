@@ -16,8 +16,11 @@ def _duration(seconds: float) -> str:
 class Progress:
     """`update(n)` after each piece of work; `close()` at the end. Silent unless `enabled`."""
 
-    def __init__(self, total: int, unit: str, enabled: bool = True, stream=None, min_interval=0.2):
+    def __init__(
+        self, total: int, unit: str, enabled: bool = True, stream=None, min_interval=0.2, label=""
+    ):
         self.total = max(int(total), 1)
+        self.label = label  # e.g. "[1/4] " for process 1 of 4
         self.unit = unit
         self.stream = stream or sys.stderr
         self.enabled = enabled
@@ -47,7 +50,7 @@ class Progress:
         bar = "#" * filled + "-" * (width - filled)
         eta_text = _duration(eta) if eta != float("inf") else "?"
         self.stream.write(
-            f"\r[{bar}] {frac:6.1%}  {self.done:,}/{self.total:,} {self.unit}  "
+            f"\r{self.label}[{bar}] {frac:6.1%}  {self.done:,}/{self.total:,} {self.unit}  "
             f"{rate:,.0f}/s  ETA {eta_text} "
         )
         self.stream.flush()

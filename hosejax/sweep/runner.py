@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import hashlib
+import os
+import shutil
 import signal
 import sys
 import threading
@@ -25,9 +28,29 @@ from hosejax.models.registry import MODELS
 from hosejax.sweep import kernels
 from hosejax.sweep.config import SweepConfig
 from hosejax.sweep.progress import Progress
-from hosejax.sweep.store import Coordinate, Layout, ResultError, ResultWriter
+from hosejax.sweep.store import (
+    Coordinate,
+    Layout,
+    PartInfo,
+    ResultError,
+    ResultWriter,
+    absorb_parts,
+    check_resumable,
+    part_files,
+    part_path,
+    parts_dir,
+    read_part,
+)
 
-__all__ = ["SweepError", "SweepInterrupted", "SweepSummary", "run_sweep", "layout"]
+__all__ = [
+    "SweepError",
+    "SweepInterrupted",
+    "SweepIncomplete",
+    "SweepSummary",
+    "run_sweep",
+    "merge_parts",
+    "layout",
+]
 
 
 class SweepError(ValueError):
@@ -36,6 +59,10 @@ class SweepError(ValueError):
 
 class SweepInterrupted(Exception):
     """Ctrl-C or SIGTERM: what was written is kept; the message says how to resume."""
+
+
+class SweepIncomplete(Exception):
+    """A multi-process run ended with chunks missing (a process died); the message says how to finish."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,6 +77,9 @@ class SweepSummary:
     compile_s: float
     devices: str
     work: str = ""  # what was computed, e.g. "30,000 points, 150 lines along u0"
+    #: in a multi-process run: this process's part file (None for process 0, which writes `path`)
+    part: Path | None = None
+    processes: int = 1
 
 
 def _describe_work(lay: Layout) -> str:
@@ -244,6 +274,84 @@ def _compile(fn, mesh, example_args, batched_argnums):
     return run, time.perf_counter() - t0, in_shardings
 
 
+def _resume_command(cfg: SweepConfig, out: Path, distributed: bool) -> str:
+    if distributed:
+        return "start the same processes again with --resume (or one process with --resume)"
+    how = (
+        f"run: hosejax sweep {cfg.path} --resume"
+        if cfg.path
+        else "run the sweep again with --resume"
+    )
+    return how + (f" --out {out}" if out != cfg.output else "")
+
+
+def _check_start(cfg: SweepConfig, out: Path, resume: bool, force: bool) -> None:
+    """Refuse to start (SweepError) where the output exists and neither --resume nor --force says what
+    to do with it, or where --resume would continue a file of another config. Reads only."""
+    parts = part_files(out)
+    if force or not (out.exists() or parts):
+        return
+    if not resume:
+        if out.exists():
+            raise SweepError(
+                f"{out} exists; add --resume to continue it, or --force to overwrite it"
+            )
+        raise SweepError(
+            f"{parts_dir(out)} holds the parts of an unfinished multi-process run of {out}; add "
+            "--resume to finish it, or --force to start over"
+        )
+    try:
+        if out.exists():
+            check_resumable(out, cfg)
+        for part in parts:
+            check_resumable(part, cfg)
+    except ResultError as err:
+        raise SweepError(str(err)) from None
+
+
+def _open_result(
+    cfg: SweepConfig, out: Path, lay: Layout, resume: bool, force: bool, described: str, log
+) -> ResultWriter:
+    """Create the result file, or reopen it for --resume taking in the chunks of any parts left by a
+    multi-process run (`_check_start` has said this is allowed)."""
+    folder = parts_dir(out)
+    if force and folder.exists():
+        shutil.rmtree(folder)
+    if out.exists() and not force:
+        try:
+            writer = ResultWriter.reopen(out, cfg, lay)
+        except ResultError as err:
+            raise SweepError(str(err)) from None
+    else:
+        if resume and not out.exists() and not folder.exists():
+            log(f"{out} does not exist yet: starting the sweep from the beginning")
+        writer = ResultWriter.create(out, cfg, lay, described, jax.__version__)
+    parts = part_files(out)
+    if parts:
+        try:
+            taken = absorb_parts(writer, parts, cfg.fingerprint())
+        except ResultError as err:
+            writer.close()
+            raise SweepError(str(err)) from None
+        log(f"took {taken} chunks from {len(parts)} part files in {folder}")
+        for part in parts:  # every chunk they held is now flushed into the result
+            part.unlink()
+    return writer
+
+
+def _finish_result(writer: ResultWriter) -> None:
+    """Mark the result complete and remove the parts it was assembled from."""
+    writer.finish()
+    folder = parts_dir(writer.path)
+    if folder.exists():
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _describe_devices(lay: Layout, devices) -> str:
+    # groups that run on one device (the m-point kernels) say so in the file and the summary
+    return hdev.describe(devices[:1] if all(g.single_device for g in lay.groups) else devices)
+
+
 def run_sweep(
     cfg: SweepConfig,
     out: Path | None = None,
@@ -253,57 +361,266 @@ def run_sweep(
     progress: bool = False,
     devices=None,
     log=None,
+    processes=None,
 ) -> SweepSummary:
     """Run (or continue) a sweep and return what happened.
 
     `out` defaults to the config's output. An existing file is continued with `resume=True` (only the
     missing chunks are computed; a file from another config is refused), replaced with `force=True`, and
     otherwise refused (`SweepError`). Ctrl-C raises `SweepInterrupted` after closing the file cleanly.
+
+    `processes` (a `distributed.ProcessGroup`, after `distributed.initialize`) splits the run over the
+    processes of a multi-process run; every process calls `run_sweep` with the same arguments.
     """
     log = log or (lambda msg: print(msg, file=sys.stderr))
     out = Path(out) if out is not None else cfg.output
     lay = layout(cfg)
     devices = list(jax.local_devices() if devices is None else devices)
-    mesh = hdev.batch_mesh(devices)
-    ndev = len(devices)
-    # groups that run on one device (the m-point kernels) say so in the file and the summary
-    described = hdev.describe(devices[:1] if all(g.single_device for g in lay.groups) else devices)
+    if processes is not None and processes.num_processes > 1:
+        return _run_distributed(cfg, out, lay, devices, processes, resume, force, progress, log)
+    described = _describe_devices(lay, devices)
 
-    if out.exists() and not force:
-        if not resume:
-            raise SweepError(
-                f"{out} exists; add --resume to continue it, or --force to overwrite it"
+    _check_start(cfg, out, resume, force)
+    writer = _open_result(cfg, out, lay, resume, force, described, log)
+    if not writer.missing.size:
+        already = writer.status == "complete"
+        if not already:
+            _finish_result(writer)  # every chunk came from the parts
+        writer.close()
+        return SweepSummary(
+            out,
+            "complete",
+            cfg.size,
+            0,
+            int(writer.done.size),
+            0.0,
+            0.0,
+            0.0,
+            described,
+            _describe_work(lay),
+        )
+
+    return _compute(cfg, writer, lay, devices, described, progress, out, distributed=False)
+
+
+def _compute(cfg, writer, lay, devices, described, progress, out, distributed, label=""):
+    """Compute the chunks `writer` lacks on these devices; Ctrl-C / SIGTERM between chunks."""
+    with _stop_between_chunks() as stop_request:
+        return _run_tasks(
+            cfg,
+            writer,
+            lay,
+            hdev.batch_mesh(devices),
+            len(devices),
+            described,
+            stop_request,
+            progress,
+            _resume_command(cfg, out, distributed),
+            label,
+        )
+
+
+def _run_distributed(cfg, out, lay, devices, group, resume, force, progress, log) -> SweepSummary:
+    """One process's side of a multi-process run (see `hosejax.sweep.distributed`)."""
+    from hosejax.sweep import distributed as dist
+
+    t_start = time.perf_counter()
+    me, n = group.process_id, group.num_processes
+    fingerprint = int.from_bytes(hashlib.sha256(cfg.fingerprint().encode()).digest()[:7], "little")
+    out_id = int.from_bytes(hashlib.sha256(str(out.resolve()).encode()).digest()[:7], "little")
+
+    # 1. every process checks that it can start; all stop if one cannot
+    problem = None
+    try:
+        _check_start(cfg, out, resume, force)
+    except SweepError as err:
+        problem = err
+    table = dist.gather([problem is None, fingerprint, out_id, len(devices)])
+    if problem is not None:
+        raise problem
+    refused = [i for i in range(n) if not table[i, 0]]
+    if refused:
+        raise SweepError(
+            f"process(es) {_ids(refused)} cannot start (see their messages); nothing was written"
+        )
+    differ = [i for i in range(n) if tuple(table[i, 1:3]) != tuple(table[0, 1:3])]
+    if differ:
+        raise SweepError(
+            f"process(es) {_ids(differ)} were given another config or output than process 0; "
+            "start every process with the same CONFIG (and --out)"
+        )
+    described = f"{n} processes, {int(table[:, 3].sum())} devices ({devices[0].platform})"
+
+    # 2. process 0 opens the result (taking in old parts) and tells everyone the missing chunks
+    n_tasks = lay.n_tasks
+    message = np.zeros(n_tasks + 2, np.int64)  # [ok, token, missing chunk flags ...]
+    if group.is_main:
+        try:
+            writer = _open_result(cfg, out, lay, resume, force, described, log)
+            complete = not writer.missing.size
+            if complete and writer.status != "complete":
+                _finish_result(writer)
+            missing = ~writer.done
+            writer.close()
+            token = int.from_bytes(os.urandom(6), "little")
+            folder = parts_dir(out)
+            if not complete:
+                folder.mkdir(exist_ok=True)
+                (folder / f".run-{token}").write_text(f"{n} processes\n")
+            message[:2] = 1, token
+            message[2:] = missing
+        except (SweepError, ResultError, OSError) as err:
+            problem = err
+    message = dist.broadcast(message, is_source=group.is_main)
+    if problem is not None:
+        raise problem if isinstance(problem, SweepError) else SweepError(str(problem))
+    if not message[0]:
+        raise SweepError(f"process 0 could not open {out} (see its message); nothing was written")
+    missing = message[2:].astype(bool)
+    if not missing.any():
+        return SweepSummary(
+            out,
+            "complete",
+            cfg.size,
+            0,
+            n_tasks,
+            0.0,
+            0.0,
+            0.0,
+            described,
+            _describe_work(lay),
+            None,
+            n,
+        )
+    token_file = parts_dir(out) / f".run-{int(message[1])}"
+    sees = dist.gather([token_file.exists()])
+    blind = [i for i in range(n) if not sees[i, 0]]
+    if blind:
+        raise SweepError(
+            f"process(es) {_ids(blind)} cannot see {parts_dir(out)}, which process 0 created: the "
+            "output folder must be on a filesystem every process shares (see the README)"
+        )
+
+    # 3. this process's share: every n-th missing chunk, into its own part file
+    share = np.zeros(n_tasks, bool)
+    share[np.flatnonzero(missing)[me::n]] = True
+    part = part_path(out, me, n)
+    writer = ResultWriter.create(
+        part, cfg, lay, hdev.describe(devices), jax.__version__, PartInfo(me, n, share)
+    )
+    if share.any():
+        mine = _compute(
+            cfg, writer, lay, devices, described, progress, out, True, label=f"[{me}/{n}] "
+        )
+    else:
+        writer.finish()
+        writer.close()
+        mine = SweepSummary(part, "complete", cfg.size, 0, 0, 0.0, 0.0, 0.0, described)
+
+    # 4. the live processes meet; process 0 assembles the result from every part
+    alive = dist.live_processes("hosejax-sweep-assemble")
+    if not group.is_main:
+        return dataclasses.replace(mine, path=out, status="part", part=part, processes=n)
+    dead = [i for i in range(n) if i not in alive]
+    return _assemble(cfg, out, lay, t_start, dead, n, described)
+
+
+def _ids(ids) -> str:
+    return ", ".join(str(i) for i in ids)
+
+
+def _assemble(cfg, out, lay, t_start, dead, n, described) -> SweepSummary:
+    parts = part_files(out)
+    writer = ResultWriter.reopen(out, cfg, lay)
+    try:
+        t_merge = time.perf_counter()
+        absorb_parts(writer, parts, cfg.fingerprint())
+        writer.file.attrs["merge_s"] = time.perf_counter() - t_merge
+        writer.file.attrs["processes"] = n
+        infos = [read_part(p) for p in parts]
+        grid_points = sum(i["grid_points"] for i in infos)
+        grid_s = max((i["grid_s"] for i in infos), default=0.0)
+        compile_s = max((i["compile_s"] for i in infos), default=0.0)
+        elapsed = time.perf_counter() - t_start
+        writer.add_timing(elapsed, grid_points, grid_s, compile_s)
+        missing = writer.missing
+        if missing.size:
+            who = f"process(es) {_ids(dead)} stopped before finishing; " if dead else ""
+            raise SweepIncomplete(
+                f"{out} is incomplete: {missing.size} of {writer.done.size} chunks are missing "
+                f"({who}their finished chunks are kept in {parts_dir(out)}); to finish it, "
+                f"{_resume_command(cfg, out, distributed=True)}"
             )
+        _finish_result(writer)
+    finally:
+        writer.close()
+    computed = sum(i["chunks"] for i in infos)
+    return SweepSummary(
+        out,
+        "complete",
+        cfg.size,
+        computed,
+        int(writer.done.size) - computed,
+        elapsed,
+        grid_points / grid_s if grid_s > 0 else 0.0,
+        compile_s,
+        described,
+        _describe_work(lay),
+        None,
+        n,
+    )
+
+
+def merge_parts(out: Path, log=None) -> tuple[ResultWriter, int]:
+    """`hosejax merge`: assemble `out` from the parts a multi-process run left beside it.
+
+    Returns (the closed writer, chunks taken). The config comes from the parts themselves."""
+    from hosejax.sweep.config import parse_config
+
+    out = Path(out)
+    parts = part_files(out)
+    if not parts:
+        where = parts_dir(out)
+        raise SweepError(
+            f"{where}: no part files to merge (a multi-process run of {out} writes its parts there)"
+        )
+    info = read_part(parts[0])
+    cfg = parse_config(info["config"], source=f"{parts[0]} (its stored config)")
+    cfg = dataclasses.replace(cfg, name=info["name"], description=info["description"])
+    if cfg.fingerprint() != info["fingerprint"]:
+        raise SweepError(
+            f"{parts[0]}: its stored config no longer gives the same sweep with this version of "
+            "hosejax; finish the run with hosejax sweep CONFIG --resume instead"
+        )
+    lay = layout(cfg)
+    for part in parts[1:]:
+        try:
+            check_resumable(part, cfg)
+        except ResultError as err:
+            raise SweepError(str(err)) from None
+    n = info["num_processes"]
+    described = f"{n} processes ({info['devices']} on process {info['process_id']})"
+    if out.exists():
         try:
             writer = ResultWriter.reopen(out, cfg, lay)
         except ResultError as err:
             raise SweepError(str(err)) from None
-        if writer.status == "complete" and writer.done.all():
-            writer.close()
-            return SweepSummary(
-                out,
-                "complete",
-                cfg.size,
-                0,
-                int(writer.done.size),
-                0.0,
-                0.0,
-                0.0,
-                described,
-                _describe_work(lay),
-            )
     else:
-        if resume and not out.exists():
-            log(f"{out} does not exist yet: starting the sweep from the beginning")
         writer = ResultWriter.create(out, cfg, lay, described, jax.__version__)
-
-    with _stop_between_chunks() as stop_request:
-        return _run_tasks(cfg, out, writer, lay, mesh, ndev, described, stop_request, progress)
+    try:
+        taken = absorb_parts(writer, parts, cfg.fingerprint())
+        if not writer.missing.size:
+            _finish_result(writer)
+    finally:
+        writer.close()
+    return writer, taken
 
 
 def _run_tasks(
-    cfg, out, writer, lay, mesh, ndev, described, stop_request, progress
+    cfg, writer, lay, mesh, ndev, described, stop_request, progress, resume_hint, label=""
 ) -> SweepSummary:
+    """Compute every chunk `writer` should hold and lacks, then finish it."""
+    out = writer.path
     t_start = time.perf_counter()
     computed = 0
     skipped = int(writer.done.sum())
@@ -318,7 +635,8 @@ def _run_tasks(
     try:
         for group in lay.groups:
             offset = lay.offsets[group.name]
-            pending = [k for k in range(group.n_tasks) if not writer.done[offset + k]]
+            todo_mask = writer.share & ~writer.done
+            pending = [k for k in range(group.n_tasks) if todo_mask[offset + k]]
             if not pending:
                 continue
             batch = _round_up(group.per_task, 1 if group.single_device else ndev)
@@ -341,7 +659,7 @@ def _run_tasks(
 
             compile_s += kernel_for(pending[0])[3]
             todo = sum(b - a for a, b in (group.task_range(k) for k in pending))
-            bar = Progress(todo, group.unit, enabled=progress)
+            bar = Progress(todo, group.unit, enabled=progress, label=label)
             t0 = time.perf_counter()
 
             def dispatch(k, group=group, batch=batch, compiled=compiled):
@@ -373,22 +691,18 @@ def _run_tasks(
 
         elapsed = time.perf_counter() - t_start
         writer.add_timing(elapsed, grid_points, grid_s, compile_s)
-        writer.finish()
+        if writer.is_part:
+            writer.finish()
+        else:
+            _finish_result(writer)
         status = "complete"
     except KeyboardInterrupt:
         elapsed = time.perf_counter() - t_start
         writer.add_timing(elapsed, grid_points, grid_s, compile_s)
-        done, total = int(writer.done.sum()), int(writer.done.size)
+        done, total = int((writer.done & writer.share).sum()), int(writer.share.sum())
         writer.close()
-        how = (
-            f"hosejax sweep {cfg.path} --resume"
-            if cfg.path
-            else "run the sweep again with --resume"
-        )
-        if out != cfg.output:
-            how += f" --out {out}"
         raise SweepInterrupted(
-            f"interrupted: {done} of {total} chunks are saved in {out}; to finish it run: {how}"
+            f"interrupted: {done} of {total} chunks are saved in {out}; to finish it, {resume_hint}"
         ) from None
     finally:
         writer.close()

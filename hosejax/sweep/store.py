@@ -11,6 +11,11 @@ Layout (`xarray.open_dataset(path, engine="h5netcdf")` gives named dimensions):
 - a group `/_hosejax` (invisible to xarray) with `task_done`, one byte per chunk, and the config's
   fingerprint for `--resume`.
 
+A multi-process run (`hosejax.sweep.distributed`) has each process write a *part*: a file of the same
+layout (`hosejax_kind = "sweep-part"`, sparse on disk: only its chunks are written) with the chunks it
+owns in `/_hosejax/task_share`. Process 0 (or `hosejax merge`) copies every finished chunk of every part
+into the result with `absorb_parts`; the result is complete only when every chunk is present.
+
 Crash safety: the whole file structure is created under a temporary name and renamed into place, and
 every dataset is allocated when it is created (contiguous, `H5D_ALLOC_TIME_EARLY`, no fill write), so
 that after creation a run only writes raw data. A chunk's data is flushed before its `task_done` byte,
@@ -33,7 +38,21 @@ from hosejax import h5files
 from hosejax.sweep.config import SweepConfig
 from hosejax.sweep.grid import flat_range_slabs
 
-__all__ = ["ResultWriter", "Result", "open_result", "ResultError", "FORMAT_VERSION"]
+__all__ = [
+    "ResultWriter",
+    "Result",
+    "open_result",
+    "ResultError",
+    "FORMAT_VERSION",
+    "PartInfo",
+    "read_range",
+    "parts_dir",
+    "part_files",
+    "absorb_parts",
+    "check_resumable",
+    "part_path",
+    "read_part",
+]
 
 FORMAT_VERSION = 1
 _BOOK = "_hosejax"
@@ -68,6 +87,17 @@ def _allocated_dataset(
         space = h5s.create_simple(shape) if shape else h5s.create(h5s.SCALAR)
     dsid = h5d.create(group.id, name.encode(), h5t.py_create(np.dtype(dtype)), space, dcpl=dcpl)
     return h5py.Dataset(dsid)
+
+
+@dataclasses.dataclass(frozen=True)
+class PartInfo:
+    """One process's part of a multi-process run: which process, of how many, and its chunks."""
+
+    process_id: int
+    num_processes: int
+    share: (
+        np.ndarray
+    )  # bool, one per chunk (task) of the run: True for the chunks this process owns
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,6 +148,14 @@ class ResultWriter:
         self.layout = layout
         self._done = file[_BOOK]["task_done"]
         self.done = np.asarray(self._done[...]).astype(bool)
+        book = file[_BOOK]
+        #: the chunks this file is to hold: all of them, or a part's share
+        self.share = (
+            np.asarray(book["task_share"][...]).astype(bool)
+            if "task_share" in book
+            else np.ones_like(self.done)
+        )
+        self.is_part = "task_share" in book
 
     # -- creation ------------------------------------------------------------------------------
 
@@ -129,8 +167,9 @@ class ResultWriter:
         layout: Layout,
         devices: str,
         jax_version: str,
+        part: PartInfo | None = None,
     ) -> ResultWriter:
-
+        """A new result file (or, with `part`, one process's part of a multi-process run)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.creating-{os.getpid()}")
@@ -149,8 +188,12 @@ class ResultWriter:
                     ]
                 )
                 book.attrs["format_version"] = FORMAT_VERSION
+                if part is not None:
+                    book["task_share"] = np.asarray(part.share, np.uint8)
+                    book.attrs["process_id"] = part.process_id
+                    book.attrs["num_processes"] = part.num_processes
                 a = f.attrs
-                h5files.provenance(f, "sweep")
+                h5files.provenance(f, "sweep" if part is None else "sweep-part")
                 a["model"] = cfg.model
                 a["name"] = cfg.name
                 a["description"] = cfg.description
@@ -166,6 +209,8 @@ class ResultWriter:
                 a["elapsed_s"] = 0.0
                 a["points_per_s"] = 0.0
                 a["compile_s"] = 0.0
+                a["grid_points"] = 0
+                a["grid_s"] = 0.0
                 a["status"] = "incomplete"
             os.replace(tmp, path)
         finally:
@@ -217,21 +262,11 @@ class ResultWriter:
             raise ResultError(
                 f"{path}: cannot resume: the file is not a readable HDF5 file ({err}); remove it or use --force"
             ) from None
-        if _BOOK not in f or "fingerprint" not in f[_BOOK].attrs:
+        try:
+            _check_same_config(f, path, cfg)
+        except ResultError:
             f.close()
-            raise ResultError(
-                f"{path}: cannot resume: it is not a hosejax sweep result; remove it or use --force"
-            )
-        book = f[_BOOK]
-        if book.attrs["fingerprint"] != cfg.fingerprint():
-            stored = json.loads(book.attrs["semantic"])
-            ours = cfg.semantic()
-            diff = [k for k in sorted(set(stored) | set(ours)) if stored.get(k) != ours.get(k)]
-            f.close()
-            raise ResultError(
-                f"{path}: refusing to resume: it was written by a different config "
-                f"(differs in: {', '.join(diff)}); use the config that made it, or --force to start over"
-            )
+            raise
         return cls(path, f, layout)
 
     # -- writing -------------------------------------------------------------------------------
@@ -266,10 +301,21 @@ class ResultWriter:
         a["compile_s"] = float(a["compile_s"]) + compile_s
         if grid_s > 0 and points > 0:
             a["points_per_s"] = points / grid_s
+            a["grid_points"] = int(points)
+            a["grid_s"] = float(grid_s)
+
+    @property
+    def missing(self) -> np.ndarray:
+        """Ids of the chunks this file should hold but does not yet."""
+        return np.flatnonzero(self.share & ~self.done)
 
     def finish(self) -> None:
-        if not self.done.all():
+        if self.missing.size:
             raise RuntimeError("finish() before every chunk is written")
+        if self.is_part:  # a part is only ever merged; the result's dimensions shrink, not its
+            self.file.attrs["status"] = "complete"
+            self.file.flush()
+            return
         for dim, count_name in self.layout.shrink:
             self._shrink(dim, count_name)
         self.file.flush()
@@ -303,6 +349,34 @@ class ResultWriter:
     def close(self) -> None:
         if self.file.id.valid:
             self.file.close()
+
+
+def _check_same_config(f: h5py.File, path: Path, cfg: SweepConfig) -> None:
+    if _BOOK not in f or "fingerprint" not in f[_BOOK].attrs:
+        raise ResultError(
+            f"{path}: cannot resume: it is not a hosejax sweep result; remove it or use --force"
+        )
+    book = f[_BOOK]
+    if book.attrs["fingerprint"] != cfg.fingerprint():
+        stored = json.loads(book.attrs["semantic"])
+        ours = cfg.semantic()
+        diff = [k for k in sorted(set(stored) | set(ours)) if stored.get(k) != ours.get(k)]
+        raise ResultError(
+            f"{path}: refusing to resume: it was written by a different config "
+            f"(differs in: {', '.join(diff)}); use the config that made it, or --force to start over"
+        )
+
+
+def check_resumable(path: Path, cfg: SweepConfig) -> None:
+    """Raise ResultError unless `path` (a result or a part) can be continued with `cfg` (reads only)."""
+    try:
+        f = h5py.File(path, "r")
+    except OSError as err:
+        raise ResultError(
+            f"{path}: cannot resume: the file is not a readable HDF5 file ({err}); remove it or use --force"
+        ) from None
+    with f:
+        _check_same_config(f, Path(path), cfg)
 
 
 # ---- reading -----------------------------------------------------------------------------------
@@ -369,8 +443,13 @@ class Result:
 def open_result(path: str | Path) -> Result:
     path = Path(path)
     if not path.exists():
+        hint = ""
+        if parts_dir(path).is_dir():
+            hint = (
+                f" (a multi-process run left its parts in {parts_dir(path)}: hosejax merge {path})"
+            )
         raise ResultError(
-            f"{path}: no such file; give the .h5 a sweep wrote (hosejax sweep CONFIG)"
+            f"{path}: no such file; give the .h5 a sweep wrote (hosejax sweep CONFIG){hint}"
         )
     try:
         f = h5py.File(path, "r")
@@ -379,4 +458,109 @@ def open_result(path: str | Path) -> Result:
     if _BOOK not in f:
         f.close()
         raise ResultError(f"{path}: not a hosejax sweep result (no /{_BOOK} group)")
+    if f.attrs.get("hosejax_kind") == "sweep-part":
+        f.close()
+        result = path.parent.name.removesuffix(".parts")
+        raise ResultError(
+            f"{path}: one process's part of a multi-process run, not a result; assemble the result "
+            f"with: hosejax merge {path.parent.parent / result}"
+        )
     return Result(path, f)
+
+
+# ---- parts of multi-process runs ----------------------------------------------------------------
+
+
+def parts_dir(out: str | Path) -> Path:
+    """Where the processes of a multi-process run write their parts: ``<out>.parts/`` beside it."""
+    out = Path(out)
+    return out.with_name(out.name + ".parts")
+
+
+def part_path(out: str | Path, process_id: int, num_processes: int) -> Path:
+    return parts_dir(out) / f"process-{process_id:03d}-of-{num_processes:03d}.h5"
+
+
+def part_files(out: str | Path) -> list[Path]:
+    folder = parts_dir(out)
+    return sorted(folder.glob("process-*-of-*.h5")) if folder.is_dir() else []
+
+
+def read_range(f: h5py.File, group, start: int, stop: int) -> dict[str, np.ndarray]:
+    """The results of flat items [start, stop) of a task group, as `ResultWriter.write` takes them."""
+    slabs = flat_range_slabs(group.base_shape, start, stop)
+    out = {}
+    for var in group.variables:
+        dset = f[var.name]
+        tail = dset.shape[len(group.base_shape) :]
+        pieces = [
+            np.asarray(dset[index + (slice(None),) * len(tail)]).reshape(
+                (int(np.prod(block, dtype=np.int64)), *tail)
+            )
+            for index, _offset, block in slabs
+        ]
+        out[var.name] = np.concatenate(pieces) if pieces else np.empty((0, *tail), dset.dtype)
+    return out
+
+
+def read_part(path: Path) -> dict:
+    """What `hosejax merge` needs to know of a part: its config, fingerprint, process and timing."""
+    try:
+        with h5py.File(path, "r") as f:
+            if f.attrs.get("hosejax_kind") != "sweep-part" or _BOOK not in f:
+                raise ResultError(f"{path}: not a part of a multi-process hosejax sweep")
+            book = f[_BOOK]
+            a = f.attrs
+            return {
+                "config": str(a["config"]),
+                "name": str(a["name"]),
+                "description": str(a.get("description", "")),
+                "fingerprint": str(book.attrs["fingerprint"]),
+                "process_id": int(book.attrs["process_id"]),
+                "num_processes": int(book.attrs["num_processes"]),
+                "devices": str(a["devices"]),
+                "elapsed_s": float(a["elapsed_s"]),
+                "compile_s": float(a["compile_s"]),
+                "grid_points": int(a.get("grid_points", 0)),
+                "grid_s": float(a.get("grid_s", 0.0)),
+                "chunks": int(np.asarray(book["task_done"][...]).sum()),
+            }
+    except (OSError, KeyError) as err:
+        raise ResultError(f"{path}: a damaged part file ({err}); remove it and --resume") from None
+
+
+def absorb_parts(writer: ResultWriter, parts: list[Path], fingerprint: str) -> int:
+    """Copy every finished chunk of each part that `writer` lacks into it; return how many.
+
+    Safe to repeat and to interrupt: a chunk is marked done in the result only after its data is
+    flushed there, so absorbing the same parts again continues where it stopped.
+    """
+    copied = 0
+    offsets = writer.layout.offsets
+    for path in parts:
+        try:
+            f = h5py.File(path, "r")
+        except OSError as err:
+            raise ResultError(
+                f"{path}: an unreadable part file ({err}); remove it and --resume"
+            ) from None
+        with f:
+            if str(f[_BOOK].attrs.get("fingerprint", "")) != fingerprint:
+                raise ResultError(
+                    f"{path}: a part written by a different config; remove {path.parent} or use --force"
+                )
+            done = np.asarray(f[_BOOK]["task_done"][...]).astype(bool)
+            if done.size != writer.done.size:
+                raise ResultError(
+                    f"{path}: a part with {done.size} chunks, the run has {writer.done.size}"
+                )
+            for group in writer.layout.groups:
+                first = offsets[group.name]
+                for k in range(group.n_tasks):
+                    task = first + k
+                    if done[task] and not writer.done[task]:
+                        start, stop = group.task_range(k)
+                        writer.write(group.name, start, stop, read_range(f, group, start, stop))
+                        writer.mark_done(task)
+                        copied += 1
+    return copied

@@ -1,0 +1,242 @@
+"""Multi-process sweeps on JAX's own multi-controller runtime (`jax.distributed`).
+
+Each process computes on its own local devices; nothing is communicated while chunks run. The runtime
+gives the processes their identity and four synchronisation points (see `runner.run_sweep`):
+
+1. every process checks that it can start (same config, same output, the resume state), and all learn
+   whether all can (`gather`, a CPU collective: gloo);
+2. process 0 prepares the result file (absorbing the parts of an earlier, unfinished multi-process
+   run) and sends every process the chunks still missing (`broadcast`); chunk i of that list goes to
+   process i mod N, so the shares are disjoint, deterministic and cover every missing chunk;
+3. each process writes its share into its own part file on the shared filesystem;
+4. the processes that are still alive meet (`live_processes`, a barrier that a dead process cannot
+   block: the runtime runs with `jax_enable_recoverability`, and a process that stops sending heartbeats
+   for `heartbeat_timeout_s` is dropped), and process 0 assembles the result from all parts. Chunks of a
+   process that died stay missing; `--resume` recomputes exactly those.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import re
+import time
+
+import numpy as np
+
+__all__ = [
+    "DistributedError",
+    "ProcessGroup",
+    "cluster_environment",
+    "initialize",
+    "gather",
+    "broadcast",
+    "live_processes",
+    "leave",
+]
+
+#: how long a process that stopped sending heartbeats is waited for, and how long `initialize` waits
+#: for all processes to connect (seconds)
+HEARTBEAT_TIMEOUT_S = 100
+INIT_TIMEOUT_S = 300
+
+_ADDRESS = re.compile(r"^(\[[0-9a-fA-F:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
+
+
+class DistributedError(ValueError):
+    """The multi-process runtime cannot be joined as asked (flags, address, other processes)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ProcessGroup:
+    """This process's place in a multi-process run."""
+
+    process_id: int
+    num_processes: int
+    coordinator: str
+    how: str = "flags"  # or the name of the cluster environment it came from, e.g. "SLURM"
+
+    @property
+    def is_main(self) -> bool:
+        return self.process_id == 0
+
+    def describe(self) -> str:
+        return f"process {self.process_id} of {self.num_processes}"
+
+
+def check_flags(coordinator: str | None, num_processes: int | None, process_id: int | None):
+    """Validate --coordinator/--num-processes/--process-id: all three or none."""
+    given = [v is not None for v in (coordinator, num_processes, process_id)]
+    if not any(given):
+        return None
+    if not all(given):
+        missing = [
+            flag
+            for flag, v in zip(
+                ("--coordinator", "--num-processes", "--process-id"),
+                (coordinator, num_processes, process_id),
+                strict=True,
+            )
+            if v is None
+        ]
+        raise DistributedError(
+            f"a multi-process run needs --coordinator HOST:PORT, --num-processes N and "
+            f"--process-id I together; missing {', '.join(missing)}"
+        )
+    match = _ADDRESS.match(coordinator)
+    if not match or not 0 < int(match.group(2)) < 65536:
+        raise DistributedError(
+            f"--coordinator {coordinator}: give HOST:PORT, e.g. 127.0.0.1:12345 or node01:12345 "
+            "(the host of process 0 and a free port)"
+        )
+    if num_processes < 1:
+        raise DistributedError(f"--num-processes must be at least 1, got {num_processes}")
+    if not 0 <= process_id < num_processes:
+        raise DistributedError(
+            f"--process-id must be between 0 and {num_processes - 1} "
+            f"(--num-processes {num_processes}), got {process_id}"
+        )
+    return coordinator, num_processes, process_id
+
+
+def cluster_environment() -> tuple[str, int] | None:
+    """(name, number of processes) of a cluster launcher that started several of us, or None.
+
+    These are the environments `jax.distributed.initialize()` reads by itself: SLURM (`srun`) and
+    Open MPI (`mpirun`).
+    """
+    env = os.environ
+    slurm = ("SLURM_JOB_ID", "SLURM_STEP_NODELIST", "SLURM_NTASKS", "SLURM_PROCID", "SLURM_LOCALID")
+    if all(k in env for k in slurm) and int(env["SLURM_NTASKS"]) > 1:
+        return "SLURM", int(env["SLURM_NTASKS"])
+    if "OMPI_MCA_orte_hnp_uri" in env and int(env.get("OMPI_COMM_WORLD_SIZE", "1")) > 1:
+        return "Open MPI", int(env["OMPI_COMM_WORLD_SIZE"])
+    return None
+
+
+def initialize(
+    coordinator: str | None = None,
+    num_processes: int | None = None,
+    process_id: int | None = None,
+    *,
+    heartbeat_timeout_s: int = HEARTBEAT_TIMEOUT_S,
+    init_timeout_s: int = INIT_TIMEOUT_S,
+    log=None,
+) -> ProcessGroup | None:
+    """Join the multi-process runtime: from the flags, else from a cluster environment, else None
+    (a single-process run). Call before anything touches a JAX device."""
+    import jax
+
+    flags = check_flags(coordinator, num_processes, process_id)
+    how = "flags"
+    if flags is None:
+        found = cluster_environment()
+        if found is None:
+            return None
+        how = found[0]
+    if flags is not None and flags[1] == 1:
+        return None  # one process: nothing to coordinate
+    if jax.distributed.is_initialized():
+        raise DistributedError("jax.distributed is already initialized in this process")
+    # CPU collectives between processes (the start-up checks) go over gloo; a process that dies must
+    # not take the others down with it (their finished chunks are merged, its own are reported missing)
+    for option, value in (
+        ("jax_cpu_collectives_implementation", "gloo"),
+        ("jax_enable_recoverability", True),
+    ):
+        try:
+            jax.config.update(option, value)
+        except (AttributeError, ValueError):  # an older JAX without the option
+            pass
+    if log is not None:
+        where = f"coordinator {flags[0]}" if flags is not None else f"from the {how} environment"
+        count = flags[1] if flags is not None else found[1]
+        ident = f"process {flags[2]}" if flags is not None else "a process"
+        log(f"joining a {count}-process run as {ident} ({where}); waiting for the others ...")
+    try:
+        if flags is not None:
+            jax.distributed.initialize(
+                flags[0],
+                flags[1],
+                flags[2],
+                initialization_timeout=init_timeout_s,
+                heartbeat_timeout_seconds=heartbeat_timeout_s,
+            )
+        else:
+            jax.distributed.initialize(
+                initialization_timeout=init_timeout_s,
+                heartbeat_timeout_seconds=heartbeat_timeout_s,
+            )
+    except Exception as err:  # the runtime raises several types (XlaRuntimeError, ValueError, ...)
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        target = flags[0] if flags is not None else f"the {how} coordinator"
+        raise DistributedError(
+            f"could not join the multi-process run at {target} within {init_timeout_s} s: {first}. "
+            "Start every process (0 to N-1) with the same --coordinator, and check that process 0's "
+            "host and port are reachable from all of them"
+        ) from None
+    return ProcessGroup(
+        jax.process_index(),
+        jax.process_count(),
+        flags[0] if flags is not None else str(jax.distributed.global_state.coordinator_address),
+        how,
+    )
+
+
+def gather(values) -> np.ndarray:
+    """Every process's `values` (a 1-D integer vector), stacked in process order on every process."""
+    from jax.experimental import multihost_utils
+
+    row = np.atleast_1d(np.asarray(values, np.int64))
+    return np.asarray(multihost_utils.process_allgather(row)).reshape(-1, row.size)
+
+
+def broadcast(values, is_source: bool) -> np.ndarray:
+    """Process 0's `values` (a 1-D integer vector) on every process; the others pass a same-shape one."""
+    from jax.experimental import multihost_utils
+
+    return np.asarray(
+        multihost_utils.broadcast_one_to_all(np.asarray(values, np.int64), is_source=is_source)
+    )
+
+
+def live_processes(name: str) -> list[int]:
+    """A barrier of the processes still alive; returns their ids (the same list on all of them)."""
+    import jax
+    from jax.experimental import multihost_utils
+
+    live_devices = getattr(multihost_utils, "live_devices", None)
+    if live_devices is None:  # an older JAX: a plain barrier (a dead process stops the others)
+        multihost_utils.sync_global_devices(name)
+        return list(range(jax.process_count()))
+    alive: set[int] = set()
+    try:
+        with live_devices(jax.devices()) as devices:  # a barrier on entry and on exit
+            alive = {d.process_index for d in devices}
+    except multihost_utils.ProcessFailureError as err:  # one died between the two
+        alive -= {d.process_index for d in err.failed_devices}
+    return sorted(alive)
+
+
+def leave(group: ProcessGroup) -> None:
+    """Leave the runtime so that no process is left talking to a coordinator that has gone.
+
+    Process 0 hosts the coordinator: the others disconnect at once, and process 0 waits until every
+    other process has disconnected (or has been found dead) before it shuts the coordinator down. A
+    process still connected when the coordinator goes would be aborted by the runtime.
+    """
+    import jax
+
+    if not jax.distributed.is_initialized():
+        return
+    if group.is_main:
+        try:
+            from jax._src import distributed as _runtime
+
+            client = _runtime.global_state.client
+            others = list(range(group.num_processes))
+            while set(client.get_live_nodes(others)) - {0}:  # a barrier of the live ones
+                time.sleep(0.05)
+        except Exception:  # noqa: BLE001 - an older runtime without it: shut down as usual
+            pass
+    jax.distributed.shutdown()

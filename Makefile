@@ -25,6 +25,11 @@ run: $(STAMP)
 	  $(BIN)/hosejax sweep $$config --force --quiet || exit $$?; \
 	  $(BIN)/hosejax plot sweeps/$$name.h5 || exit $$?; \
 	done
+	@# inverse problems: a fold put at u0 = 0.5, and parameters fitted to measured equilibria
+	$(BIN)/hosejax fit configs/fit_fold_at_half.yaml --force --quiet
+	$(BIN)/hosejax plot sweeps/fold_at_half.yaml
+	$(BIN)/hosejax fit configs/fit_equilibria.yaml --force --quiet
+	$(BIN)/hosejax plot sweeps/fit_equilibria.yaml
 	@# §5: a synthetic stereo experiment with known motion, tracked and analysed (the README's round trip)
 	$(BIN)/hosejax synth --out sweeps/synthetic --noise 2 --tilt 0.5 --force
 	$(BIN)/hosejax track --left sweeps/synthetic/left --right sweeps/synthetic/right \

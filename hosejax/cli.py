@@ -404,6 +404,35 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _cmd_fit(args) -> int:
+    from hosejax.inverse.config import load_fit
+    from hosejax.inverse.fit import FitError, run_fit, write_fit
+
+    cfg = load_fit(args.config)
+    out = Path(args.out) if args.out else cfg.output
+    if out.suffix not in (".yaml", ".yml"):
+        raise UsageError(f"--out {out}: give a file name ending in .yaml")
+    if out.exists() and not args.force:
+        raise UsageError(f"{out} exists; use --force to replace it, or choose another --out")
+    try:
+        result = run_fit(cfg, progress=not args.quiet and sys.stderr.isatty())
+    except FitError as err:
+        raise UsageError(str(err)) from None
+    write_fit(cfg, result, out)
+    if result.status != "converged":
+        print(f"hosejax: fit {result.status}: {result.message}; wrote {out}", file=sys.stderr)
+        return EXIT_FAILURE
+    unc = ""
+    if result.uncertainty:
+        unc = " (± " + ", ".join(f"{k} {v:.3g}" for k, v in result.uncertainty.items()) + ", 1σ)"
+    values = ", ".join(f"{k} = {v:.12g}" for k, v in result.fitted.items())
+    print(
+        f"fit converged in {result.steps} steps ({result.elapsed_s:.1f} s): {values}{unc}; wrote "
+        f"{out} (plot it with: hosejax plot {out})"
+    )
+    return 0
+
+
 def _cmd_merge(args) -> int:
     from hosejax.sweep.runner import merge_parts
 
@@ -423,10 +452,19 @@ def _cmd_merge(args) -> int:
 
 
 def _cmd_plot(args) -> int:
+    from hosejax.inverse.fit import read_fit
     from hosejax.plots import koopman as koopman_plots
     from hosejax.plots import plot_result
     from hosejax.sweep.store import open_result
 
+    record = read_fit(Path(args.result))
+    if record is not None:
+        from hosejax.plots.fit import figures as fit_figures
+
+        outdir = Path(args.out) if args.out else Path(args.result).parent
+        for path in fit_figures(record, Path(args.result), outdir):
+            print(path)
+        return 0
     if koopman_plots.is_koopman(args.result):
         outdir = Path(args.out) if args.out else Path(args.result).parent
         for path in koopman_plots.figures(Path(args.result), outdir):
@@ -801,6 +839,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="run alone even inside a cluster launcher's environment (srun, mpirun)",
     )
     sweep.set_defaults(func=_cmd_sweep)
+
+    fit = sub.add_parser(
+        "fit",
+        help="fit parameters: put a fold or stability threshold at a value, or match measured data",
+        description="Fit the free parameters of a YAML fit config (see configs/fit_*.yaml and the "
+        "README) by gradients through the solvers (implicit differentiation) and optax, and write "
+        "the fitted values, loss history and status as YAML. Exit 1 if the fit did not converge "
+        "(infeasible target, no convergence); the output says why.",
+    )
+    fit.add_argument("config", metavar="CONFIG", help="the YAML fit config")
+    fit.add_argument("--out", metavar="PATH", help="the output YAML (default: the config's output)")
+    fit.add_argument("--force", action="store_true", help="replace an existing output")
+    fit.add_argument("--quiet", action="store_true", help="no progress line")
+    fit.set_defaults(func=_cmd_fit)
 
     merge = sub.add_parser(
         "merge",

@@ -10,7 +10,11 @@ from hosejax.cli import main
 from hosejax.plots import PlotError
 from hosejax.sweep.config import load_config
 
-CONFIGS = sorted((Path(__file__).parent.parent / "configs").glob("*.yaml"))
+CONFIGS = sorted(  # the sweep configs (the fit configs are run in test_fit.py)
+    p
+    for p in (Path(__file__).parent.parent / "configs").glob("*.yaml")
+    if not p.name.startswith("fit_")
+)
 
 
 def test_every_thesis_figure_has_a_config():

@@ -573,6 +573,23 @@ def _parse_trajectories(ctx, data) -> TrajectorySpec:
     )
 
 
+def parse_params(ctx, data: dict, info) -> dict[str, float]:
+    """The `params:` block: fixed values of the model's parameters, each checked against its range."""
+    fixed: dict[str, float] = {}
+    for key, value in _mapping(ctx, ("params",), data.get("params") or {}).items():
+        if key not in info.parameters:
+            raise ctx.error(
+                ("params", key),
+                f"not a parameter of {info.name}; the parameters are: {', '.join(info.names)}",
+            )
+        fixed[key] = _number(ctx, ("params", key), value)
+        try:
+            info.check(key, fixed[key])
+        except ParameterError as err:
+            raise ctx.error(("params", key), str(err)) from None
+    return fixed
+
+
 def parse_config(text: str, source: str = "<config>", path: Path | None = None) -> SweepConfig:
     """Validate a config given as YAML text; raise `ConfigError` naming the first problem found."""
     ctx = _Context(source, text)
@@ -606,19 +623,7 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         _string(ctx, ("description",), data["description"]) if "description" in data else ""
     )
 
-    params_in = _mapping(ctx, ("params",), data.get("params") or {})
-    fixed: dict[str, float] = {}
-    for key, value in params_in.items():
-        if key not in names:
-            raise ctx.error(
-                ("params", key),
-                f"not a parameter of {model}; the parameters are: {', '.join(names)}",
-            )
-        fixed[key] = _number(ctx, ("params", key), value)
-        try:
-            info.check(key, fixed[key])
-        except ParameterError as err:
-            raise ctx.error(("params", key), str(err)) from None
+    fixed = parse_params(ctx, data, info)
 
     grid_in = _mapping(ctx, ("grid",), data.get("grid") or {})
     if not grid_in and not grid_optional:

@@ -1,0 +1,1 @@
+"""Inverse problems: gradients through equilibria, folds and stability thresholds; fits with optax."""

@@ -1,0 +1,383 @@
+"""The YAML schema of `hosejax fit`, validated like the sweep configs (one line naming the problem)."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from hosejax.models.registry import MODELS
+from hosejax.params import ParameterError
+from hosejax.sweep.config import (
+    ConfigError,
+    _Context,
+    _got,
+    _mapping,
+    _number,
+    _parse_search,
+    _positive,
+    _string,
+    _whole,
+    parse_params,
+)
+
+__all__ = ["FitConfig", "Free", "Target", "DataSpec", "OptimizerSpec", "load_fit", "parse_fit"]
+
+TOP_KEYS = (
+    "name",
+    "description",
+    "model",
+    "n_segments",
+    "mu_closure",
+    "params",
+    "free",
+    "target_fold",
+    "target_stability",
+    "data",
+    "optimizer",
+    "polish",
+    "search",
+    "output",
+)
+OPTIMIZERS = ("adam", "adamw", "sgd", "rmsprop", "adabelief", "lbfgs")
+
+
+@dataclasses.dataclass(frozen=True)
+class Free:
+    """A parameter to fit, kept in [lo, hi] by a reparameterization (None: unbounded on that side)."""
+
+    name: str
+    init: float
+    lo: float | None = None
+    hi: float | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Target:
+    """Put a fold or a stability threshold of the model at `value` of `axis`."""
+
+    kind: str  # "fold" or "stability"
+    axis: str
+    value: float
+    search: tuple[float, float]  # where the event is looked for at the initial parameters
+    equilibrium: str = "zero"  # stability: the straight tube x = 0 ("zero") or another ("other")
+    tol: float = 1e-10
+
+    def describe(self) -> str:
+        what = "fold" if self.kind == "fold" else "stability change"
+        return f"{what} at {self.axis} = {self.value:g}"
+
+
+@dataclasses.dataclass(frozen=True)
+class DataSpec:
+    """Measured equilibria: parameter columns (one value per row) and positions x (or x1..xd)."""
+
+    path: Path
+    columns: tuple[str, ...]  # the parameter columns
+    params: np.ndarray  # (rows, len(columns))
+    positions: np.ndarray  # (rows, dof)
+    sigma: np.ndarray | None  # (rows,), the measurement error of each row, if given
+
+
+@dataclasses.dataclass(frozen=True)
+class OptimizerSpec:
+    name: str = "adam"
+    learning_rate: float = 0.05
+    steps: int = 500
+    tol: float = 1e-12  # stop when the loss falls below this
+
+
+@dataclasses.dataclass(frozen=True)
+class FitConfig:
+    name: str
+    description: str
+    model: str
+    n_segments: int
+    mu_closure: str
+    params: dict[str, float]  # the fixed values, thesis defaults for the rest
+    free: tuple[Free, ...]
+    targets: tuple[Target, ...]
+    data: DataSpec | None
+    optimizer: OptimizerSpec
+    polish: bool
+    search: object  # roots.Search, for the m-point tube
+    output: Path
+    source: str = ""
+    path: Path | None = None
+
+    @property
+    def dof(self) -> int:
+        return 1 if self.model == "tube3" else self.n_segments - 1
+
+    def position_columns(self) -> tuple[str, ...]:
+        return ("x",) if self.dof == 1 else tuple(f"x{i + 1}" for i in range(self.dof))
+
+
+def _free(ctx, info, data) -> tuple[Free, ...]:
+    block = _mapping(ctx, ("free",), data)
+    if not block:
+        raise ctx.error(("free",), "name at least one parameter to fit")
+    out = []
+    for name, spec in block.items():
+        path = ("free", name)
+        if name not in info.parameters:
+            raise ctx.error(
+                path, f"not a parameter of {info.name}; the parameters are: {', '.join(info.names)}"
+            )
+        spec = _mapping(ctx, path, spec, ("init", "min", "max"))
+        if "init" not in spec:
+            raise ctx.error(path, "missing required key 'init' (the starting value)")
+        init = _number(ctx, (*path, "init"), spec["init"])
+        lo = _number(ctx, (*path, "min"), spec["min"]) if "min" in spec else None
+        hi = _number(ctx, (*path, "max"), spec["max"]) if "max" in spec else None
+        for key, v in (("init", init), ("min", lo), ("max", hi)):
+            if v is None:
+                continue
+            try:
+                info.check(name, v)
+            except ParameterError as err:
+                raise ctx.error((*path, key), str(err)) from None
+        if lo is not None and hi is not None and not lo < hi:
+            raise ctx.error(path, f"min must be below max, got min {lo:g}, max {hi:g}")
+        if (lo is not None and init <= lo) or (hi is not None and init >= hi):
+            raise ctx.error(
+                (*path, "init"),
+                f"must lie strictly inside (min, max), got {init:g} in [{lo}, {hi}]",
+            )
+        # a parameter that must be > 0 (or >= 0) is kept there even without a min
+        bound = info.parameters[name][3]
+        if lo is None and bound is not None and math.isfinite(bound):
+            lo = bound
+        out.append(Free(name, init, lo, hi))
+    return tuple(out)
+
+
+def _targets(ctx, info, data, free_names) -> tuple[Target, ...]:
+    out = []
+    for key, kind in (("target_fold", "fold"), ("target_stability", "stability")):
+        if key not in data:
+            continue
+        raw = data[key]
+        items = raw if isinstance(raw, list) else [raw]
+        for i, spec in enumerate(items):
+            path = (key, i) if isinstance(raw, list) else (key,)
+            allowed = ("axis", "value", "range", "tol") + (
+                ("equilibrium",) if kind == "stability" else ()
+            )
+            spec = _mapping(ctx, path, spec, allowed)
+            for need in ("axis", "value"):
+                if need not in spec:
+                    raise ctx.error(path, f"missing required key {need!r}")
+            axis = _string(ctx, (*path, "axis"), spec["axis"])
+            if axis not in info.parameters:
+                raise ctx.error(
+                    (*path, "axis"),
+                    f"not a parameter of {info.name}; the parameters are: {', '.join(info.names)}",
+                )
+            if axis in free_names:
+                raise ctx.error(
+                    (*path, "axis"), f"{axis} is also a free parameter; it cannot be both"
+                )
+            value = _number(ctx, (*path, "value"), spec["value"])
+            try:
+                info.check(axis, value)
+            except ParameterError as err:
+                raise ctx.error((*path, "value"), str(err)) from None
+            if "range" in spec:
+                rng = spec["range"]
+                if not isinstance(rng, list) or len(rng) != 2:
+                    raise ctx.error((*path, "range"), f"expected [low, high], {_got(rng)}")
+                lo, hi = (_number(ctx, (*path, "range", j), v) for j, v in enumerate(rng))
+            elif value > 0:
+                lo, hi = value / 4, value * 4
+            else:
+                raise ctx.error(path, "give range: [low, high] where the event is to be looked for")
+            if not lo < hi:
+                raise ctx.error((*path, "range"), f"expected low < high, got [{lo:g}, {hi:g}]")
+            equilibrium = spec.get("equilibrium", "zero")
+            if equilibrium not in ("zero", "other"):
+                raise ctx.error(
+                    (*path, "equilibrium"),
+                    f"expected 'zero' (the straight tube x = 0) or 'other', {_got(equilibrium)}",
+                )
+            tol = _positive(ctx, (*path, "tol"), spec.get("tol", 1e-10 * max(1.0, abs(value))))
+            out.append(Target(kind, axis, value, (lo, hi), equilibrium, tol))
+    return tuple(out)
+
+
+def _read_data(ctx, path_text, base: Path, info, dof, free_names) -> DataSpec:
+    path = Path(path_text)
+    if not path.is_absolute() and not path.exists():
+        path = base / path
+    if not path.exists():
+        raise ctx.error(("data",), f"{path_text}: no such file (a CSV with a header row)")
+    try:
+        with open(path, newline="") as fh:
+            rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    except (OSError, UnicodeDecodeError) as err:
+        raise ctx.error(("data",), f"{path}: cannot read it ({err})") from None
+    if len(rows) < 2:
+        raise ctx.error(("data",), f"{path}: needs a header row and at least one data row")
+    header = [h.strip() for h in rows[0]]
+    positions = ("x",) if dof == 1 else tuple(f"x{i + 1}" for i in range(dof))
+    missing = [c for c in positions if c not in header]
+    if missing:
+        raise ctx.error(
+            ("data",), f"{path}: missing position column(s) {', '.join(missing)} (header: {header})"
+        )
+    known = set(positions) | {"sigma"} | set(info.parameters)
+    unknown = [h for h in header if h not in known]
+    if unknown:
+        raise ctx.error(
+            ("data",),
+            f"{path}: unknown column(s) {', '.join(unknown)}; the columns are model parameters, "
+            f"{', '.join(positions)} and optionally sigma",
+        )
+    clash = [h for h in header if h in free_names]
+    if clash:
+        raise ctx.error(("data",), f"{path}: column {clash[0]} is a free parameter; drop it")
+    values = np.empty((len(rows) - 1, len(header)))
+    for i, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise ctx.error(
+                ("data",), f"{path}:{i}: {len(row)} values, the header has {len(header)}"
+            )
+        for j, text in enumerate(row):
+            try:
+                values[i - 2, j] = float(text)
+            except ValueError:
+                raise ctx.error(
+                    ("data",), f"{path}:{i}: {header[j]}: not a number: {text!r}"
+                ) from None
+    if not np.all(np.isfinite(values)):
+        raise ctx.error(("data",), f"{path}: every value must be finite")
+    columns = tuple(h for h in header if h in info.parameters)
+    for c in columns:
+        for v in values[:, header.index(c)]:
+            try:
+                info.check(c, v)
+            except ParameterError as err:
+                raise ctx.error(("data",), f"{path}: column {c}: {err}") from None
+    sigma = values[:, header.index("sigma")] if "sigma" in header else None
+    if sigma is not None and not np.all(sigma > 0):
+        raise ctx.error(("data",), f"{path}: sigma must be > 0 in every row")
+    return DataSpec(
+        path,
+        columns,
+        values[:, [header.index(c) for c in columns]],
+        values[:, [header.index(c) for c in positions]],
+        sigma,
+    )
+
+
+def parse_fit(text: str, source: str = "<fit config>", path: Path | None = None) -> FitConfig:
+    ctx = _Context(source, text)
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f"{source}:{mark.line + 1}" if mark is not None else source
+        raise ConfigError(f"{where}: not valid YAML: {getattr(err, 'problem', err)}") from None
+    if data is None:
+        raise ConfigError(
+            f"{source}: the file is empty; a fit needs model, free and a target or data"
+        )
+    data = _mapping(ctx, (), data, TOP_KEYS)
+    model = _string(ctx, ("model",), data.get("model", "tube3"))
+    if model not in ("tube3", "mpoint"):
+        raise ctx.error(("model",), f"fits are for tube3 and mpoint, {_got(model)}")
+    info = MODELS[model]
+    n_segments, mu_closure = 3, "uniform"
+    if model == "mpoint":
+        n_segments = _whole(ctx, ("n_segments",), data.get("n_segments", 3), 2)
+        mu_closure = data.get("mu_closure", "uniform")
+        if mu_closure not in ("uniform", "momentum"):
+            raise ctx.error(
+                ("mu_closure",), f"expected 'uniform' or 'momentum', {_got(mu_closure)}"
+            )
+    elif "n_segments" in data or "mu_closure" in data:
+        raise ctx.error(("n_segments",), "only for model: mpoint")
+    params = {**info.defaults, **parse_params(ctx, data, info)}
+    if "free" not in data:
+        raise ctx.error((), "missing required key 'free' (the parameters to fit)")
+    free = _free(ctx, info, data["free"])
+    names = {f.name for f in free}
+    targets = _targets(ctx, info, data, names)
+    base = path.parent if path is not None else Path(".")
+    dof = 1 if model == "tube3" else n_segments - 1
+    spec = None
+    if "data" in data:
+        spec = _read_data(ctx, _string(ctx, ("data",), data["data"]), base, info, dof, names)
+        if spec.positions.size < len(free):
+            raise ctx.error(
+                ("data",),
+                f"{spec.positions.size} measured values cannot determine {len(free)} parameters",
+            )
+    if not targets and spec is None:
+        raise ctx.error(
+            (), "give target_fold, target_stability or data: what should the fit match?"
+        )
+    if targets and spec is not None:
+        raise ctx.error(("data",), "give either targets or data, not both")
+    opt = _mapping(
+        ctx, ("optimizer",), data.get("optimizer") or {}, ("name", "learning_rate", "steps", "tol")
+    )
+    opt_name = opt.get("name", "adam")
+    if opt_name not in OPTIMIZERS:
+        raise ctx.error(
+            ("optimizer", "name"), f"expected one of {', '.join(OPTIMIZERS)}, {_got(opt_name)}"
+        )
+    optimizer = OptimizerSpec(
+        opt_name,
+        _positive(
+            ctx,
+            ("optimizer", "learning_rate"),
+            opt.get("learning_rate", 0.05 if opt_name != "lbfgs" else 1.0),
+        ),
+        _whole(ctx, ("optimizer", "steps"), opt.get("steps", 500), 0),
+        _positive(ctx, ("optimizer", "tol"), opt.get("tol", 1e-12)),
+    )
+    polish = data.get("polish", True)
+    if not isinstance(polish, bool):
+        raise ctx.error(("polish",), f"expected true or false, {_got(polish)}")
+    default_name = Path(source).stem if path is not None else "fit"
+    name = _string(ctx, ("name",), data["name"]) if "name" in data else default_name
+    output = (
+        Path(_string(ctx, ("output",), data["output"]))
+        if "output" in data
+        else Path("sweeps") / f"{name}.yaml"
+    )
+    if output.suffix not in (".yaml", ".yml"):
+        raise ctx.error(("output",), f"give a file name ending in .yaml, {_got(str(output))}")
+    return FitConfig(
+        name=name,
+        description=str(data.get("description", "")),
+        model=model,
+        n_segments=n_segments,
+        mu_closure=mu_closure,
+        params=params,
+        free=free,
+        targets=targets,
+        data=spec,
+        optimizer=optimizer,
+        polish=polish,
+        search=_parse_search(ctx, data.get("search")),
+        output=output,
+        source=text,
+        path=path,
+    )
+
+
+def load_fit(path: str | Path) -> FitConfig:
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError(f"{path}: no such file; give a fit config (see configs/fit_*.yaml)")
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{path}: cannot read it ({err})") from None
+    return parse_fit(text, str(path), path)

@@ -1,0 +1,563 @@
+"""`hosejax fit`: parameters that put a fold or a stability threshold where it is wanted, or that explain
+measured equilibria, by gradients through the solvers (`hosejax.inverse.solve`) and optax.
+
+The fit works on unconstrained variables u, one per free parameter φ: φ = lo + (hi − lo)·sigmoid(u)
+with both bounds, lo + softplus(u) or hi − softplus(−u) with one, φ = u with none; so every iterate is
+inside the bounds. The residual vector r(u) is
+
+- targets: r_k = a_k(φ) − value_k, a_k the fold or threshold location along its axis;
+- data:    r_i = (x*(φ; p_i) − x_i)/σ_i for every measured row i (σ_i = 1 without a `sigma` column),
+  x*(φ; p_i) the model equilibrium assigned to row i;
+
+and the loss is ½‖r‖². An optax optimizer (`adam`, ..., or `lbfgs`) minimizes it for `steps` steps; then
+(`polish`, default on) Levenberg–Marquardt steps on r finish to machine precision.
+
+Continuation: each event and each assigned equilibrium is followed from one iterate to the next by
+Newton from its previous position, so a fit stays on the branch it started on. **Branch assignment**
+(data fits): at the initial parameters every equilibrium of each row is computed (the closed-form roots
+of (3.45) for the 3-point tube, the multi-start search for the m-point tube) and the row is assigned to
+the one nearest to its measurement; the output lists the assignment and says whether, at the fitted
+parameters, the followed equilibrium is still the nearest one.
+
+Uncertainty (data fits): the Gauss–Newton covariance s²(JᵀJ)⁻¹ with J = ∂r/∂φ at the optimum, and
+s² = ‖r‖²/(m − n) without a `sigma` column (else 1, the residuals being in units of σ); reported are
+the standard errors (1σ) and the correlation matrix.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import yaml
+
+from hosejax.inverse import solve as S
+from hosejax.inverse.config import FitConfig
+from hosejax.params import Tube3Params
+
+__all__ = ["FitError", "FitResult", "run_fit", "write_fit", "read_fit"]
+
+STATUSES = ("converged", "infeasible", "not_converged", "failed")
+
+
+class FitError(ValueError):
+    """The fit cannot start: no event where the config says, or an output that exists."""
+
+
+@dataclasses.dataclass
+class FitResult:
+    status: str
+    message: str
+    fitted: dict[str, float]
+    loss_history: list[float]
+    steps: int
+    targets: list[dict]
+    data: dict | None
+    uncertainty: dict | None
+    correlation: list | None
+    elapsed_s: float
+
+
+# ---- bounds ---------------------------------------------------------------------------------------
+
+
+def _to_physical(u, free):
+    out = []
+    for i, f in enumerate(free):
+        ui = u[i]
+        if f.lo is not None and f.hi is not None:
+            out.append(f.lo + (f.hi - f.lo) * jax.nn.sigmoid(ui))
+        elif f.lo is not None:
+            out.append(f.lo + jax.nn.softplus(ui))
+        elif f.hi is not None:
+            out.append(f.hi - jax.nn.softplus(-ui))
+        else:
+            out.append(ui)
+    return jnp.stack(out)
+
+
+def _to_unconstrained(phi, free):
+    out = []
+    for v, f in zip(phi, free, strict=True):
+        if f.lo is not None and f.hi is not None:
+            t = (v - f.lo) / (f.hi - f.lo)
+            out.append(np.log(t) - np.log1p(-t))
+        elif f.lo is not None:
+            out.append(np.log(np.expm1(v - f.lo)))
+        elif f.hi is not None:
+            out.append(-np.log(np.expm1(f.hi - v)))
+        else:
+            out.append(v)
+    return np.asarray(out, np.float64)
+
+
+def _at_bound(phi, f) -> float | None:
+    for bound in (f.lo, f.hi):
+        if bound is not None and abs(phi - bound) <= 1e-6 * max(1.0, abs(bound)):
+            return bound
+    return None
+
+
+# ---- starting points --------------------------------------------------------------------------------
+
+
+def _base_params(cfg: FitConfig) -> Tube3Params:
+    return Tube3Params(**cfg.params)
+
+
+def _with_free(p: Tube3Params, cfg: FitConfig, phi) -> Tube3Params:
+    return S.at(p, **{f.name: phi[i] for i, f in enumerate(cfg.free)})
+
+
+def _null_vector(phys, x, p):
+    J = np.asarray(jax.jacfwd(lambda y: phys.steady(y, p))(jnp.asarray(x)))
+    _, _, vt = np.linalg.svd(J)
+    v = vt[-1]
+    return v / v[np.argmax(np.abs(v))]
+
+
+def _scan_events(cfg: FitConfig, p: Tube3Params, target):
+    lo, hi = target.search
+    if cfg.model == "tube3":
+        from hosejax.analysis.events import scan
+
+        return scan(p, target.axis, lo, hi, num=2001)
+    from hosejax.analysis import mpoint_events
+    from hosejax.models.mpoint import MPoint
+
+    return mpoint_events.scan(
+        MPoint(cfg.n_segments, cfg.mu_closure), p, target.axis, lo, hi, num=201, search=cfg.search
+    )
+
+
+def _start_target(cfg, phys, p, target):
+    """The event nearest to the target at the initial parameters: the continuation's start."""
+    events = [e for e in _scan_events(cfg, p, target) if e.bracket is None]
+    if target.kind == "fold":
+        events = [e for e in events if e.type == "fold"]
+    else:
+        zero = target.equilibrium == "zero"
+        events = [e for e in events if e.type == "stability_change" and ((e.branch == 0) == zero)]
+    if not events:
+        lo, hi = target.search
+        at = ", ".join(f"{f.name}={f.init:g}" for f in cfg.free)
+        what = (
+            "fold"
+            if target.kind == "fold"
+            else "stability change"
+            + (" of x = 0" if target.equilibrium == "zero" else " of a nonzero equilibrium")
+        )
+        raise FitError(
+            f"no {what} along {target.axis} in [{lo:g}, {hi:g}] at the initial parameters ({at}); "
+            "widen the target's range or start from other init values"
+        )
+    e = min(events, key=lambda e: abs(e.value - target.value))
+    x = np.atleast_1d(np.asarray(e.x, np.float64))
+    if target.kind == "fold":
+        q = S.at(p, **{target.axis: jnp.float64(e.value)})
+        return {"x": x, "v": _null_vector(phys, x, q), "a": np.float64(e.value)}
+    return {"x": x, "a": np.float64(e.value)}
+
+
+def _all_equilibria(cfg: FitConfig, p: Tube3Params) -> np.ndarray:
+    """Every real equilibrium at p: (k, dof), NaN rows where a branch does not exist."""
+    if cfg.model == "tube3":
+        from hosejax.models import tube3
+
+        eq = tube3.analyze(p)
+        return np.asarray(eq.x, np.float64).reshape(-1, 1)
+    key = (cfg.n_segments, cfg.mu_closure, cfg.search)
+    if key not in _MPOINT_ANALYZE:
+        from hosejax.models import mpoint
+
+        m = mpoint.MPoint(cfg.n_segments, cfg.mu_closure)
+        starts = jnp.asarray(cfg.search.start_points(m.dof))
+        _MPOINT_ANALYZE[key] = jax.jit(lambda q: mpoint.analyze(m, q, starts, cfg.search)["x"])
+    return np.asarray(_MPOINT_ANALYZE[key](p), np.float64)
+
+
+_MPOINT_ANALYZE: dict = {}  # one compiled search per model structure
+
+
+def _row_params(p: Tube3Params, cfg: FitConfig, row) -> Tube3Params:
+    return S.at(p, **{c: row[j] for j, c in enumerate(cfg.data.columns)})
+
+
+def _assign(cfg: FitConfig, p: Tube3Params):
+    """Each measured row's nearest model equilibrium at p: (positions (rows, d), branch index (rows,))."""
+    data = cfg.data
+    xs, branches = [], []
+    for row, meas in zip(data.params, data.positions, strict=True):
+        q = Tube3Params(**{**p.to_dict(), **dict(zip(data.columns, row, strict=True))})
+        eq = _all_equilibria(cfg, q)
+        dist = np.where(np.isfinite(eq[:, 0]), np.linalg.norm(eq - meas, axis=1), np.inf)
+        if not np.isfinite(dist).any():
+            raise FitError(f"no equilibrium at the initial parameters for the data row {row}")
+        k = int(np.argmin(dist))
+        xs.append(eq[k])
+        branches.append(k)
+    return np.asarray(xs), np.asarray(branches)
+
+
+# ---- the residual vector ------------------------------------------------------------------------------
+
+
+def _residual_fn(cfg: FitConfig, phys, base: Tube3Params):
+    """r(φ, warm) -> (r, new warm, every solve converged); φ physical."""
+    targets = cfg.targets
+    data = cfg.data
+
+    def residual(phi, warm):
+        p = _with_free(base, cfg, phi)
+        rs, new, oks = [], [], []
+        for t, w in zip(targets, warm["targets"], strict=True):
+            if t.kind == "fold":
+                a, x, v, ok = S.fold(phys, p, t.axis, w["x"], w["v"], w["a"])
+                new.append({"x": x, "v": v / v[jnp.argmax(jnp.abs(v))], "a": a})
+            else:
+                a, x, _, ok = S.threshold(
+                    phys, p, t.axis, w["x"], w["a"], trivial=t.equilibrium == "zero"
+                )
+                new.append({"x": x, "a": a})
+            rs.append(jnp.atleast_1d(a - t.value))
+            oks.append(ok)
+        out_warm = {"targets": new}
+        if data is not None:
+            rows = jnp.asarray(data.params)
+            meas = jnp.asarray(data.positions)
+            sigma = jnp.ones(len(rows)) if data.sigma is None else jnp.asarray(data.sigma)
+
+            def one(row, x0):
+                return S.equilibrium(phys, _row_params(p, cfg, row), x0)
+
+            xs, ok = jax.vmap(one)(rows, warm["data"])
+            rs.append(((xs - meas) / sigma[:, None]).ravel())
+            oks.append(jnp.all(ok))
+            out_warm["data"] = xs
+        return jnp.concatenate(rs), out_warm, jnp.all(jnp.stack(oks))
+
+    return residual
+
+
+def _optimizer(spec):
+    lr = spec.learning_rate
+    if spec.name == "lbfgs":
+        return optax.lbfgs(learning_rate=None if lr == 1.0 else lr)
+    return {
+        "adam": optax.adam,
+        "adamw": optax.adamw,
+        "sgd": optax.sgd,
+        "rmsprop": optax.rmsprop,
+        "adabelief": optax.adabelief,
+    }[spec.name](lr)
+
+
+def _progress(enabled):
+    if not enabled:
+        return lambda *a: None
+
+    def show(step, total, loss, phi, names):
+        values = ", ".join(f"{n}={v:.8g}" for n, v in zip(names, phi, strict=True))
+        sys.stderr.write(f"\rstep {step:>5}/{total}  loss {loss:.3e}  {values}   ")
+        sys.stderr.flush()
+
+    return show
+
+
+def run_fit(cfg: FitConfig, progress: bool = False, log=None) -> FitResult:
+    """Run the fit the config describes (module docstring) and return what happened."""
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+    t0 = time.perf_counter()
+    phys = S.physics_for(cfg.model, cfg.n_segments, cfg.mu_closure)
+    base = _base_params(cfg)
+    free = cfg.free
+    names = [f.name for f in free]
+    phi0 = np.array([f.init for f in free])
+    p0 = _with_free(base, cfg, jnp.asarray(phi0))
+    p0 = Tube3Params(**{k: float(v) for k, v in p0.to_dict().items()})
+    warm = {"targets": [_start_target(cfg, phys, p0, t) for t in cfg.targets]}
+    branches = None
+    if cfg.data is not None:
+        warm["data"], branches = _assign(cfg, p0)
+    warm = jax.tree.map(jnp.asarray, warm)
+
+    residual_phys = _residual_fn(cfg, phys, base)
+
+    def residual_u(u, warm):
+        return residual_phys(_to_physical(u, free), warm)
+
+    def loss(u, warm):
+        r, new, ok = residual_u(u, warm)
+        return 0.5 * jnp.sum(r**2), (new, ok)
+
+    value_and_grad = jax.jit(jax.value_and_grad(loss, has_aux=True))
+    opt = _optimizer(cfg.optimizer)
+    show = _progress(progress)
+
+    @jax.jit
+    def update(u, state, warm, value, grad):
+        if cfg.optimizer.name == "lbfgs":
+            updates, state = opt.update(
+                grad, state, u, value=value, grad=grad, value_fn=lambda v: loss(v, warm)[0]
+            )
+        else:
+            updates, state = opt.update(grad, state, u)
+        return optax.apply_updates(u, updates), state
+
+    u = jnp.asarray(_to_unconstrained(phi0, free))
+    state = opt.init(u)
+    history: list[float] = []
+    failed_at = None
+    steps = cfg.optimizer.steps
+    for step in range(steps + 1):
+        (value, (new_warm, ok)), grad = value_and_grad(u, warm)
+        if not bool(ok) or not np.isfinite(float(value)):
+            failed_at = np.asarray(_to_physical(u, free))
+            break
+        history.append(float(value))
+        best_u, warm = u, new_warm
+        show(step, steps, float(value), np.asarray(_to_physical(u, free)), names)
+        if float(value) <= cfg.optimizer.tol or step == steps:
+            break
+        u, state = update(u, state, warm, value, grad)
+    if progress:
+        sys.stderr.write("\n")
+    u = best_u if history else u
+    if not history:
+        raise FitError("the model's solves failed at the initial parameters; start elsewhere")
+    if failed_at is not None and not cfg.polish:
+        log(
+            "the optimizer stepped to "
+            + ", ".join(f"{n}={v:.6g}" for n, v in zip(names, failed_at, strict=True))
+            + " where an event or an equilibrium could not be followed; kept the last good point"
+        )
+
+    # Levenberg-Marquardt polish on r(u), accepting only steps that lower the loss
+    if cfg.polish:
+        u, warm, polished = _polish(residual_u, u, warm)
+        history.extend(polished)
+    r, warm, ok = jax.jit(residual_u)(u, warm)
+    phi = np.asarray(_to_physical(u, free))
+    fitted = {n: float(v) for n, v in zip(names, phi, strict=True)}
+    r = np.asarray(r)
+
+    targets_out, data_out, unc, corr = [], None, None, None
+    for t, w in zip(cfg.targets, warm["targets"], strict=True):
+        achieved = float(w["a"])
+        targets_out.append(
+            {
+                "kind": t.kind,
+                "axis": t.axis,
+                "value": t.value,
+                "achieved": achieved,
+                "error": achieved - t.value,
+                "x": [float(v) for v in np.asarray(w["x"])],
+            }
+        )
+    if cfg.data is not None:
+        xs = np.asarray(warm["data"])
+        nearest_now = _assign(cfg, Tube3Params(**{**base.to_dict(), **fitted}))[0]
+        still = np.all(np.isclose(nearest_now, xs, rtol=1e-8, atol=1e-10), axis=1)
+        m, n = r.size, len(free)
+        J = np.asarray(jax.jacfwd(lambda ph: residual_phys(ph, warm)[0])(jnp.asarray(phi)))
+        s2 = float(r @ r) / max(m - n, 1) if cfg.data.sigma is None else 1.0
+        try:
+            cov = s2 * np.linalg.inv(J.T @ J)
+            std = np.sqrt(np.diag(cov))
+            unc = {nm: float(v) for nm, v in zip(names, std, strict=True)}
+            corr = (cov / np.outer(std, std)).tolist()
+        except np.linalg.LinAlgError:
+            unc = {nm: float("inf") for nm in names}
+        data_out = {
+            "file": str(cfg.data.path),
+            "rows": int(len(xs)),
+            "columns": list(cfg.data.columns),
+            "rms_residual": float(np.sqrt(np.mean(r**2))),
+            "branch": [int(b) for b in branches],
+            "still_nearest": bool(still.all()),
+            "fitted_positions": xs.tolist(),
+        }
+
+    status, message = _verdict(cfg, fitted, targets_out, data_out, bool(ok), history)
+    return FitResult(
+        status, message, fitted, history, len(history), targets_out, data_out, unc, corr,
+        time.perf_counter() - t0,
+    )  # fmt: skip
+
+
+def _polish(residual_u, u, warm, iterations: int = 60):
+    step_fn = jax.jit(residual_u)
+    jac_fn = jax.jit(jax.jacfwd(lambda u, w: residual_u(u, w)[0]))
+    r, warm, ok = step_fn(u, warm)
+    cost = float(jnp.sum(r**2))
+    lam = 1e-6
+    history = []
+    for _ in range(iterations):
+        J = np.asarray(jac_fn(u, warm))
+        rn = np.asarray(r)
+        A = J.T @ J
+        g = J.T @ rn
+        if cost == 0.0 or np.max(np.abs(g)) <= 1e-300:
+            break
+        improved = False
+        for _ in range(12):
+            try:
+                delta = -np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-300), g)
+            except np.linalg.LinAlgError:
+                lam *= 10
+                continue
+            u_try = u + delta
+            r_try, warm_try, ok_try = step_fn(u_try, warm)
+            c_try = float(jnp.sum(r_try**2))
+            if bool(ok_try) and np.isfinite(c_try) and c_try < cost:
+                small = np.max(np.abs(delta)) <= 1e-14 * (1 + float(jnp.max(jnp.abs(u))))
+                u, r, warm, cost = u_try, r_try, warm_try, c_try
+                lam = max(lam / 10, 1e-12)
+                improved = True
+                history.append(0.5 * cost)
+                if small:
+                    return u, warm, history
+                break
+            lam *= 10
+        if not improved:
+            break
+    return u, warm, history
+
+
+def _verdict(cfg, fitted, targets_out, data_out, ok, history):
+    at_bounds = {f.name: b for f in cfg.free if (b := _at_bound(fitted[f.name], f)) is not None}
+    values = ", ".join(f"{k}={v:.10g}" for k, v in fitted.items())
+    if not ok:
+        return "failed", f"a solve did not converge at the final parameters ({values})"
+    if cfg.targets:
+        missed = [
+            t
+            for t, spec in zip(targets_out, cfg.targets, strict=True)
+            if abs(t["error"]) > spec.tol
+        ]
+        if not missed:
+            worst = max(abs(t["error"]) for t in targets_out)
+            return "converged", f"every target reached (largest error {worst:.1e}) at {values}"
+        closest = "; ".join(
+            f"{t['kind']} at {t['axis']} = {t['achieved']:.10g} instead of {t['value']:g}"
+            for t in missed
+        )
+        if at_bounds:
+            b = ", ".join(f"{k} at its bound {v:g}" for k, v in at_bounds.items())
+            free = ", ".join(
+                f"{f.name} in [{f.lo if f.lo is not None else '-inf'}, {f.hi if f.hi is not None else 'inf'}]"
+                for f in cfg.free
+            )
+            return (
+                "infeasible",
+                f"no {free} reaches the target: the closest is a {closest}, with {b}; widen the "
+                "bounds or free another parameter",
+            )
+        return (
+            "not_converged",
+            f"the target was not reached: a {closest} at {values} (a local minimum of the loss, or "
+            "too few steps); try other init values, more steps, or lbfgs",
+        )
+    # data fit
+    if len(history) >= 2 and not np.isfinite(history[-1]):
+        return "failed", "the loss is not finite"
+    note = (
+        ""
+        if data_out["still_nearest"]
+        else (
+            "; note: at the fitted parameters some rows are nearer another equilibrium than the one "
+            "they were assigned (see data.branch)"
+        )
+    )
+    at = f" ({', '.join(at_bounds)} at a bound)" if at_bounds else ""
+    return "converged", f"fitted {values}{at}; rms residual {data_out['rms_residual']:.3e}{note}"
+
+
+# ---- output ---------------------------------------------------------------------------------------
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def write_fit(cfg: FitConfig, result: FitResult, out: Path) -> Path:
+    """The fit's YAML file, written under a temporary name and renamed into place."""
+    from hosejax import __version__
+    from hosejax.h5files import git_commit
+
+    out = Path(out)
+    record = {
+        "hosejax_kind": "fit",
+        "name": cfg.name,
+        "model": cfg.model,
+        **(
+            {"n_segments": cfg.n_segments, "mu_closure": cfg.mu_closure}
+            if cfg.model == "mpoint"
+            else {}
+        ),
+        "status": result.status,
+        "message": result.message,
+        "fitted": result.fitted,
+        **(
+            {"uncertainty": result.uncertainty, "correlation": result.correlation}
+            if result.uncertainty
+            else {}
+        ),
+        "free": {f.name: {"init": f.init, "min": f.lo, "max": f.hi} for f in cfg.free},
+        "fixed": {
+            k: v
+            for k, v in cfg.params.items()
+            if k not in result.fitted
+            and k not in {t.axis for t in cfg.targets}
+            and (cfg.data is None or k not in cfg.data.columns)
+        },
+        **({"targets": result.targets} if result.targets else {}),
+        **({"data": result.data} if result.data else {}),
+        "optimizer": dataclasses.asdict(cfg.optimizer),
+        "polish": cfg.polish,
+        "steps": result.steps,
+        "loss_history": result.loss_history,
+        "elapsed_s": round(result.elapsed_s, 3),
+        "hosejax_version": __version__,
+        "jax_version": jax.__version__,
+        "git_commit": git_commit(),
+        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "config": cfg.source,
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            yaml.safe_dump(_plain(record), fh, sort_keys=False, width=100)
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return out
+
+
+def read_fit(path: Path) -> dict | None:
+    """The record of a fit output file, or None if `path` is not one."""
+    path = Path(path)
+    if path.suffix not in (".yaml", ".yml") or not path.exists():
+        return None
+    try:
+        record = yaml.safe_load(path.read_text())
+    except (yaml.YAMLError, OSError, UnicodeDecodeError):
+        return None
+    return record if isinstance(record, dict) and record.get("hosejax_kind") == "fit" else None

@@ -1,0 +1,175 @@
+"""Differentiable equilibria, folds and stability thresholds: Newton solves whose derivatives come from
+the implicit function theorem (`jax.lax.custom_root`), never from unrolling the iterations.
+
+Every quantity is the root z*(θ) of a square system F(z; θ) = 0; its derivative is
+dz*/dθ = −(∂F/∂z)⁻¹ ∂F/∂θ at the root, which `custom_root` supplies to both forward and reverse mode.
+The systems, for a model whose steady state is R(x; p) = 0 (x ∈ ℝᵈ; for the 3-point tube d = 1 and
+R = F(x, 0, 0) of (3.41); for the m-point tube R is (4.9) at rest):
+
+- **equilibrium**: F(x) = R(x; p);
+- **fold** (saddle-node) along a parameter a: z = (x, v, a) with
+  F = [R(x; p(a)), ∂ₓR(x; p(a)) v, ℓ·v − 1] (the Moore–Spence extended system; ℓ a fixed estimate of
+  the null vector), a regular root exactly at a quadratic fold;
+- **stability threshold** along a: z = (x, a) with F = [R(x; p(a)), Re λ₁(x; p(a))], λ₁ the eigenvalue
+  with the largest real part of the linearization (K, C, M from autodiff of the model's residual).
+
+Solves report a status per point (data, not exceptions): `converged` is whether ‖F‖ fell below the
+tolerance.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+
+from hosejax.models import mpoint as mpoint_model
+from hosejax.models import tube3
+from hosejax.params import Tube3Params
+
+__all__ = ["Physics", "physics_for", "newton_root", "equilibrium", "fold", "threshold", "at"]
+
+NEWTON_ITERATIONS = 40
+FTOL = 1e-12
+
+
+@dataclasses.dataclass(frozen=True)
+class Physics:
+    """A model's steady residual R(x; p) (x ∈ ℝᵈ) and its full residual F(x, x', x''; p)."""
+
+    name: str
+    dof: int
+    residual: Callable  # (x, xp, xpp, p) -> (d,)
+    steady: Callable  # (x, p) -> (d,)
+
+    def linearization(self, x, p):
+        """Jacobian of the first-order system at an equilibrium: [[0, I], [−M⁻¹K, −M⁻¹C]]."""
+        d = self.dof
+        zero = jnp.zeros(d)
+        jac = jax.jacfwd(lambda z: self.residual(z[:d], z[d : 2 * d], z[2 * d :], p))(
+            jnp.concatenate([x, zero, zero])
+        )
+        K, C, M = jac[:, :d], jac[:, d : 2 * d], jac[:, 2 * d :]
+        lower = -jnp.linalg.solve(M, jnp.concatenate([K, C], axis=1))
+        upper = jnp.concatenate([jnp.zeros((d, d)), jnp.eye(d)], axis=1)
+        return jnp.concatenate([upper, lower], axis=0)
+
+    def leading_eigenvalue(self, x, p):
+        ev = jnp.linalg.eigvals(self.linearization(x, p))
+        k = jnp.argmax(jnp.real(ev))
+        return jnp.real(ev)[k], jnp.imag(ev)[k]
+
+
+def physics_for(model: str, n_segments: int = 3, mu_closure: str = "uniform") -> Physics:
+    if model == "tube3":
+        return Physics(
+            "tube3",
+            1,
+            lambda x, xp, xpp, p: jnp.atleast_1d(tube3.residual(x[0], xp[0], xpp[0], p)),
+            lambda x, p: jnp.atleast_1d(tube3.steady_state_residual(x[0], p)),
+        )
+    if model == "mpoint":
+        m = mpoint_model.MPoint(n_segments, mu_closure)
+        return Physics(
+            f"mpoint(n={n_segments}, {mu_closure})",
+            m.dof,
+            lambda x, xp, xpp, p: mpoint_model.residual(m, x, xp, xpp, p),
+            lambda x, p: mpoint_model.steady_residual(m, x, p),
+        )
+    raise ValueError(f"no inverse problems for model {model!r}; use tube3 or mpoint")
+
+
+def at(p: Tube3Params, **values) -> Tube3Params:
+    """p with some fields replaced by (possibly traced) values; no validation inside jit."""
+    return dataclasses.replace(p, **values)
+
+
+def newton_root(F: Callable, z0):
+    """The root of F near z0 by Newton's method, differentiable by the implicit function theorem in
+    whatever F closes over. Returns (z, converged)."""
+
+    def solve(f, z_init):
+        def body(carry):
+            z, i, _ = carry
+            J = jax.jacfwd(f)(z)
+            step = jnp.linalg.solve(J, f(z))
+            step = jnp.where(jnp.all(jnp.isfinite(step)), step, jnp.zeros_like(step))
+            z_new = z - step
+            return z_new, i + 1, jnp.max(jnp.abs(step)) <= 1e-15 * (1.0 + jnp.max(jnp.abs(z_new)))
+
+        def cond(carry):
+            z, i, small = carry
+            return (i < NEWTON_ITERATIONS) & ~small
+
+        z, _, _ = jax.lax.while_loop(cond, body, (z_init, 0, False))
+        return z
+
+    def tangent_solve(g, y):
+        return jnp.linalg.solve(jax.jacfwd(g)(y), y)
+
+    z = jax.lax.custom_root(F, z0, solve, tangent_solve)
+    res = jax.lax.stop_gradient(F(z))
+    scale = 1.0 + jnp.max(jnp.abs(jax.lax.stop_gradient(z)))
+    converged = jnp.all(jnp.isfinite(z)) & (jnp.max(jnp.abs(res)) <= FTOL * scale)
+    return z, converged
+
+
+def equilibrium(phys: Physics, p: Tube3Params, x0):
+    """The equilibrium x*(p) near x0, and whether Newton converged."""
+    return newton_root(lambda x: phys.steady(x, p), jnp.asarray(x0, jnp.float64))
+
+
+def fold(phys: Physics, p: Tube3Params, axis: str, x0, v0, a0):
+    """The fold along `axis` near (x0, a0), v0 the null vector of ∂ₓR there.
+
+    Returns (a*, x*, v*, converged); a* is differentiable in p (not in the starting guesses)."""
+    d = phys.dof
+    ell = jax.lax.stop_gradient(jnp.asarray(v0, jnp.float64))
+
+    def F(z):
+        x, v, a = z[:d], z[d : 2 * d], z[2 * d]
+        q = at(p, **{axis: a})
+        J = jax.jacfwd(lambda y: phys.steady(y, q))(x)
+        return jnp.concatenate([phys.steady(x, q), J @ v, jnp.atleast_1d(ell @ v - 1.0)])
+
+    z0 = jnp.concatenate(
+        [jnp.asarray(x0, jnp.float64), ell, jnp.atleast_1d(jnp.asarray(a0, jnp.float64))]
+    )
+    z, ok = newton_root(F, z0)
+    return z[2 * d], z[:d], z[d : 2 * d], ok
+
+
+def threshold(phys: Physics, p: Tube3Params, axis: str, x0, a0, trivial: bool = False):
+    """Where the equilibrium followed from x0 changes stability along `axis` (Re λ₁ = 0), near a0.
+
+    With `trivial`, the equilibrium is x = 0 for every parameter (the straight tube: R(0; p) = 0), and
+    only a is solved for (the extended system would be singular where another branch crosses x = 0, at
+    a transcritical point). Returns (a*, x*, |Im λ₁| there (0 for a real crossing, ω for a Hopf),
+    converged)."""
+    d = phys.dof
+    x0 = jnp.asarray(x0, jnp.float64)
+    a0 = jnp.atleast_1d(jnp.asarray(a0, jnp.float64))
+    if trivial:
+        zero = jnp.zeros(d)
+
+        def G(z):
+            return jnp.atleast_1d(phys.leading_eigenvalue(zero, at(p, **{axis: z[0]}))[0])
+
+        z, ok = newton_root(G, a0)
+        a, x = z[0], zero
+    else:
+
+        def F(z):
+            x, a = z[:d], z[d]
+            q = at(p, **{axis: a})
+            lead = phys.leading_eigenvalue(x, q)[0]
+            return jnp.concatenate([phys.steady(x, q), jnp.atleast_1d(lead)])
+
+        z, ok = newton_root(F, jnp.concatenate([x0, a0]))
+        a, x = z[d], z[:d]
+    _, omega = phys.leading_eigenvalue(
+        jax.lax.stop_gradient(x), at(p, **{axis: jax.lax.stop_gradient(a)})
+    )
+    return a, x, jnp.abs(omega), ok

@@ -1,0 +1,118 @@
+"""Figures of a `hosejax fit` output: the loss history, and for data fits the data against the model."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["figures"]
+
+
+def _loss(record: dict, stem: str, outdir: Path) -> Path:
+    history = np.asarray(record["loss_history"], float)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    steps = np.arange(len(history))
+    positive = history > 0
+    ax.semilogy(steps[positive], history[positive], "-", lw=1.5)
+    ax.set_xlabel("iteration (optimizer steps, then Levenberg-Marquardt steps)")
+    ax.set_ylabel(r"loss $\frac{1}{2}\|r\|^2$")
+    values = ", ".join(f"{k} = {v:.6g}" for k, v in record["fitted"].items())
+    ax.set_title(f"{record['name']}: {record['status']} ({values})", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    path = outdir / f"{stem}_loss.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _measured(record: dict, source: Path):
+    path = Path(record["data"]["file"])
+    if not path.exists():
+        path = source.parent / path
+    with open(path, newline="") as fh:
+        rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    header = [h.strip() for h in rows[0]]
+    values = np.asarray([[float(v) for v in r] for r in rows[1:]])
+    return header, values
+
+
+def _tube3_curves(record: dict, column: str, lo: float, hi: float):
+    from hosejax.models import tube3
+    from hosejax.params import Tube3Params
+
+    grid = np.linspace(lo, hi, 400)
+    base = {**record["fixed"], **record["fitted"]}
+    p = Tube3Params(**{**base, column: grid}).broadcast()
+    return grid, np.asarray(tube3.analyze_batch(p).x)  # (n, branch)
+
+
+def _data(record: dict, source: Path, stem: str, outdir: Path) -> Path:
+    header, values = _measured(record, source)
+    data = record["data"]
+    fitted = np.asarray(data["fitted_positions"], float)
+    positions = [h for h in header if h == "x" or (h.startswith("x") and h[1:].isdigit())]
+    measured = values[:, [header.index(c) for c in positions]]
+    sigma = values[:, header.index("sigma")] if "sigma" in header else None
+    columns = data["columns"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    ax = axes[0]
+    if len(columns) >= 1:
+        col = columns[0]
+        c = values[:, header.index(col)]
+        order = np.argsort(c)
+        if record["model"] == "tube3" and len(columns) == 1:
+            grid, curves = _tube3_curves(record, col, c.min(), c.max())
+            for b in range(curves.shape[1]):
+                ax.plot(
+                    grid,
+                    curves[:, b],
+                    "-",
+                    color="0.6",
+                    lw=1,
+                    label="model (every branch)" if b == 0 else None,
+                )
+        for k, name in enumerate(positions):
+            ax.plot(c[order], fitted[order, k], "-", lw=1.5, label=f"fitted {name}")
+            if sigma is not None:
+                ax.errorbar(c, measured[:, k], yerr=sigma, fmt="o", ms=4, label=f"measured {name}")
+            else:
+                ax.plot(c, measured[:, k], "o", ms=4, label=f"measured {name}")
+        ax.set_xlabel(col)
+        ax.set_ylabel("equilibrium x")
+        ax.legend(fontsize=8)
+    ax.set_title("data and the fitted model", fontsize=9)
+    ax = axes[1]
+    ax.plot(measured.ravel(), fitted.ravel(), "o", ms=4)
+    lim = [min(measured.min(), fitted.min()), max(measured.max(), fitted.max())]
+    ax.plot(lim, lim, "k--", lw=1)
+    ax.set_xlabel("measured")
+    ax.set_ylabel("fitted model")
+    unc = record.get("uncertainty") or {}
+    text = ", ".join(
+        f"{k} = {v:.6g} ± {unc[k]:.2g}" if k in unc else f"{k} = {v:.6g}"
+        for k, v in record["fitted"].items()
+    )
+    ax.set_title(f"{text}; rms residual {data['rms_residual']:.2e}", fontsize=9)
+    path = outdir / f"{stem}_data.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def figures(record: dict, source: Path, outdir: Path) -> list[Path]:
+    """Draw the figures of the fit record read from `source`; return their paths."""
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    stem = Path(source).stem
+    paths = [_loss(record, stem, outdir)]
+    if record.get("data"):
+        paths.append(_data(record, Path(source), stem, outdir))
+    return paths

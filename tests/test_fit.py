@@ -1,0 +1,304 @@
+"""Inverse problems: implicit derivatives of equilibria, folds and thresholds against finite
+differences; `hosejax fit` reaching a fold target (confirmed by `hosejax scan`), recovering known
+parameters from synthetic data, saying when a target is infeasible; config errors."""
+
+import json
+import textwrap
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import yaml
+
+from hosejax.analysis.events import scan
+from hosejax.cli import main
+from hosejax.inverse import solve as S
+from hosejax.models import tube3
+from hosejax.params import Tube3Params
+
+P = Tube3Params(rho=11.0, xi=1.0)
+TUBE3 = S.physics_for("tube3")
+FD_STEP = 1e-5
+
+
+def _central(f, v, h=FD_STEP):
+    return (f(v + h) - f(v - h)) / (2 * h)
+
+
+def _fold_start(p, lo=0.01, hi=2.0):
+    e = next(e for e in scan(p, "u0", lo, hi) if e.type == "fold")
+    return e.value, e.x
+
+
+def test_gradients_are_implicit_not_unrolled():
+    # Newton runs in a lax.while_loop, which reverse mode cannot differentiate: a gradient exists
+    # only because custom_root supplies it from the implicit function theorem
+    jaxpr = jax.make_jaxpr(lambda xi: S.equilibrium(TUBE3, S.at(P, xi=xi), jnp.array([7.0]))[0])(
+        1.0
+    )
+    assert "while" in str(jaxpr)
+    g = jax.grad(lambda xi: S.equilibrium(TUBE3, S.at(P, xi=xi), jnp.array([7.0]))[0][0])(1.0)
+    assert np.isfinite(g) and g != 0
+
+
+@pytest.mark.parametrize("name", ["xi", "rho", "u0"])
+def test_equilibrium_derivative_equals_finite_differences(name):
+    x0 = float(np.asarray(tube3.analyze(P).x)[1])  # the upper nonzero branch
+
+    def x_of(v):
+        return S.equilibrium(TUBE3, S.at(P, **{name: v}), jnp.array([x0]))[0][0]
+
+    v = float(getattr(P, name))
+    g = jax.jit(jax.grad(x_of))(v)
+    fd = _central(jax.jit(x_of), v)
+    np.testing.assert_allclose(g, fd, rtol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["xi", "rho", "beta"])
+def test_fold_location_derivative_equals_finite_differences(name):
+    a0, x0 = _fold_start(P)
+
+    def fold_of(v):
+        return S.fold(TUBE3, S.at(P, **{name: v}), "u0", jnp.array([x0]), jnp.array([1.0]), a0)[0]
+
+    v = float(getattr(P, name))
+    assert abs(float(jax.jit(fold_of)(v)) - a0) < 1e-12  # the fold the scan found
+    g = jax.jit(jax.grad(fold_of))(v)
+    fd = _central(jax.jit(fold_of), v)
+    np.testing.assert_allclose(g, fd, rtol=1e-6)
+
+
+def test_threshold_of_the_straight_tube_derivative_equals_finite_differences():
+    e = next(e for e in scan(P, "u0", 0.01, 2.0) if e.type == "stability_change" and e.branch == 0)
+
+    def thr(xi):
+        return S.threshold(TUBE3, S.at(P, xi=xi), "u0", jnp.zeros(1), e.value, trivial=True)[0]
+
+    assert abs(float(jax.jit(thr)(1.0)) - e.value) < 1e-12
+    np.testing.assert_allclose(jax.jit(jax.grad(thr))(1.0), _central(jax.jit(thr), 1.0), rtol=1e-6)
+
+
+def test_mpoint_fold_and_hopf_derivatives_equal_finite_differences():
+    from hosejax.analysis import mpoint_events
+    from hosejax.analysis.roots import Search
+    from hosejax.models.mpoint import MPoint
+
+    phys = S.physics_for("mpoint", 3)
+    events = mpoint_events.scan(MPoint(3), P, "u0", 0.05, 0.5, num=91, search=Search(starts=64))
+    fold = next(e for e in events if e.type == "fold" and e.bracket is None)
+    hopf = next(e for e in events if e.kind == "hopf" and e.bracket is None)
+    x0 = jnp.asarray(fold.x)
+    J = jax.jacfwd(lambda y: phys.steady(y, S.at(P, u0=fold.value)))(x0)
+    v0 = jnp.asarray(np.linalg.svd(np.asarray(J))[2][-1])
+
+    def fold_of(xi):
+        return S.fold(phys, S.at(P, xi=xi), "u0", x0, v0, fold.value)[0]
+
+    def hopf_of(xi):
+        return S.threshold(phys, S.at(P, xi=xi), "u0", jnp.asarray(hopf.x), hopf.value)[0]
+
+    for f, e in ((fold_of, fold), (hopf_of, hopf)):
+        jf = jax.jit(f)
+        assert abs(float(jf(1.0)) - e.value) < 1e-8
+        np.testing.assert_allclose(jax.jit(jax.grad(f))(1.0), _central(jf, 1.0), rtol=1e-6)
+    # the Hopf point has a purely imaginary pair: |Im| > 0 there
+    assert float(S.threshold(phys, P, "u0", jnp.asarray(hopf.x), hopf.value)[2]) > 0.1
+
+
+# ---- hosejax fit --------------------------------------------------------------------------------
+
+FOLD = """\
+name: fold_at_half
+model: tube3
+params: {{rho: 11.0}}
+free:
+  xi: {{init: 1.0, min: 0.1, max: {xi_max}}}
+target_fold: {{axis: u0, value: 0.5}}
+optimizer: {{name: adam, learning_rate: 0.05, steps: 500}}
+output: {out}
+"""
+
+
+def _write(tmp_path, text, name="fit.yaml"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def test_fold_target_is_reached_and_confirmed_by_scan(tmp_path, capsys):
+    out = tmp_path / "out.yaml"
+    cfg = _write(tmp_path, FOLD.format(xi_max=10.0, out=out))
+    assert main(["fit", str(cfg), "--quiet"]) == 0
+    assert "fit converged" in capsys.readouterr().out
+    record = yaml.safe_load(out.read_text())
+    assert record["status"] == "converged" and record["hosejax_kind"] == "fit"
+    xi = record["fitted"]["xi"]
+    assert 0.1 < xi < 10.0
+    assert abs(record["targets"][0]["achieved"] - 0.5) <= 1e-8
+    assert record["loss_history"][0] > record["loss_history"][-1]
+    # confirmed independently: the scan's fold (discriminant bisection) at the fitted xi
+    assert main(["scan", "--axis", "u0", "--from", "0.2", "--to", "1.0", "--xi", repr(xi),
+                 "--rho", "11", "--json"]) == 0  # fmt: skip
+    events = json.loads(capsys.readouterr().out)["events"]
+    folds = [e["value"] for e in events if e["type"] == "fold"]
+    assert len(folds) == 1 and abs(folds[0] - 0.5) <= 1e-8
+    # the output is refused as an overwrite, and plotted
+    assert main(["fit", str(cfg), "--quiet"]) == 2
+    assert main(["plot", str(out)]) == 0
+    assert (tmp_path / "out_loss.png").exists()
+
+
+def test_infeasible_target_ends_with_a_clear_message(tmp_path, capsys):
+    out = tmp_path / "inf.yaml"
+    cfg = _write(tmp_path, FOLD.format(xi_max=2.0, out=out))
+    assert main(["fit", str(cfg), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "infeasible" in err and "no xi in [0.1, 2.0] reaches the target" in err
+    assert "xi at its bound 2" in err
+    record = yaml.safe_load(out.read_text())
+    assert record["status"] == "infeasible"
+    assert abs(record["targets"][0]["achieved"] - 0.5) > 1e-3
+
+
+def _synthetic(path, xi, rho, noise=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    lines = ["u0,x" + (",sigma" if noise else "")]
+    for u in np.linspace(0.35, 1.0, 12).tolist():
+        x = float(np.asarray(tube3.analyze(Tube3Params(u0=u, xi=xi, rho=rho)).x)[1])
+        if noise:
+            lines.append(f"{u!r},{x + noise * rng.standard_normal()!r},{noise!r}")
+        else:
+            lines.append(f"{u!r},{x!r}")
+    path.write_text("\n".join(lines) + "\n")
+
+
+DATA = """\
+model: tube3
+params: {{rho: 9.0}}
+free:
+{free}
+data: {data}
+optimizer: {{name: adam, learning_rate: 0.05, steps: 300}}
+output: {out}
+"""
+
+
+def test_noise_free_data_recover_the_parameters(tmp_path):
+    _synthetic(tmp_path / "d.csv", xi=2.0, rho=9.0)
+    free = "  xi: {init: 1.0, min: 0.1, max: 10.0}\n  rho: {init: 11.0, min: 1.0, max: 30.0}"
+    out = tmp_path / "d_out.yaml"
+    cfg = _write(tmp_path, DATA.format(free=free, data="d.csv", out=out))
+    assert main(["fit", str(cfg), "--quiet"]) == 0
+    record = yaml.safe_load(out.read_text())
+    np.testing.assert_allclose(record["fitted"]["xi"], 2.0, rtol=1e-6)
+    np.testing.assert_allclose(record["fitted"]["rho"], 9.0, rtol=1e-6)
+    assert record["data"]["branch"] == [1] * 12 and record["data"]["still_nearest"]
+    assert main(["plot", str(out)]) == 0
+    assert (tmp_path / "d_out_data.png").exists()
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_noisy_data_fit_lies_within_its_reported_uncertainty(tmp_path, seed):
+    _synthetic(tmp_path / "n.csv", xi=2.0, rho=9.0, noise=0.02, seed=seed)
+    out = tmp_path / "n_out.yaml"
+    cfg = _write(
+        tmp_path, DATA.format(free="  xi: {init: 1.0, min: 0.1, max: 10.0}", data="n.csv", out=out)
+    )
+    assert main(["fit", str(cfg), "--quiet"]) == 0
+    record = yaml.safe_load(out.read_text())
+    sigma = record["uncertainty"]["xi"]
+    assert 0 < sigma < 0.5  # informative
+    assert abs(record["fitted"]["xi"] - 2.0) <= 3 * sigma
+    # the Gauss-Newton standard error equals first-order error propagation: 1/sqrt(sum (dx/dxi / s)^2)
+    phys = TUBE3
+    xi_fit = record["fitted"]["xi"]
+    slopes = []
+    for u, x in zip(np.linspace(0.35, 1.0, 12), record["data"]["fitted_positions"], strict=True):
+
+        def xs(v, u=u, x=x):
+            return S.equilibrium(
+                phys, Tube3Params(u0=u, xi=xi_fit, rho=9.0).replace(xi=v), jnp.array(x)
+            )[0][0]
+
+        slopes.append(_central(xs, xi_fit, 1e-6))
+    np.testing.assert_allclose(sigma, 0.02 / np.sqrt(np.sum(np.square(slopes))), rtol=1e-4)
+
+
+def test_mpoint_fold_target(tmp_path):
+    out = tmp_path / "m.yaml"
+    cfg = _write(
+        tmp_path,
+        f"""\
+        model: mpoint
+        n_segments: 3
+        free:
+          xi: {{init: 1.0, min: 0.1, max: 10.0}}
+        target_fold: {{axis: u0, value: 0.35, range: [0.2, 0.5]}}
+        optimizer: {{name: lbfgs, steps: 30}}
+        search: {{starts: 64}}
+        output: {out}
+        """,
+    )
+    assert main(["fit", str(cfg), "--quiet"]) == 0
+    record = yaml.safe_load(out.read_text())
+    assert abs(record["targets"][0]["achieved"] - 0.35) <= 1e-8
+    # the fold is a double root of the m-point statics there: the Jacobian is singular
+    p = Tube3Params(u0=0.35, xi=record["fitted"]["xi"])
+    phys = S.physics_for("mpoint", 3)
+    x = jnp.asarray(record["targets"][0]["x"])
+    assert np.max(np.abs(phys.steady(x, p))) < 1e-9
+    sv = np.linalg.svd(np.asarray(jax.jacfwd(lambda y: phys.steady(y, p))(x)), compute_uv=False)
+    assert sv[-1] < 1e-8 * sv[0]
+
+
+@pytest.mark.parametrize(
+    "body, needle",
+    [
+        ("model: tube3\nfree: {xi: {init: 1}}\ntarget_fold: {axis: u0, value: 0.5}\nfoo: 1\n",
+         "foo: unknown key"),
+        ("model: tube3\nfree: {gamma: {init: 1}}\ntarget_fold: {axis: u0, value: 0.5}\n",
+         "free.gamma: not a parameter of tube3"),
+        ("model: tube3\nfree: {xi: {init: 20, min: 0.1, max: 10}}\ntarget_fold: {axis: u0, value: 0.5}\n",
+         "must lie strictly inside (min, max)"),
+        ("model: tube3\nfree: {xi: {init: 1}}\n", "give target_fold, target_stability or data"),
+        ("model: tube3\nfree: {xi: {init: 1}}\ndata: nowhere.csv\n", "nowhere.csv: no such file"),
+        ("model: tube3\nfree: {xi: {init: 1}}\ntarget_fold: {axis: xi, value: 0.5}\n",
+         "xi is also a free parameter"),
+        ("model: tube3\nfree: {xi: {init: 1}}\ntarget_fold: {axis: u0, value: 0.5}\n"
+         "optimizer: {name: newton}\n", "optimizer.name: expected one of adam"),
+        ("model: tube3\nfree: {xi: {init: 1, min: 0.1, max: 10}}\n"
+         "target_fold: {axis: u0, value: 0.5, range: [3, 4]}\n", "no fold along u0 in [3, 4]"),
+    ],
+)  # fmt: skip
+def test_bad_fit_configs_exit_2_with_one_line(tmp_path, capsys, body, needle):
+    cfg = _write(tmp_path, body + f"output: {tmp_path / 'o.yaml'}\n")
+    assert main(["fit", str(cfg), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and err.count("\n") == 1
+    assert not (tmp_path / "o.yaml").exists()
+
+
+def test_bad_data_files_are_named(tmp_path, capsys):
+    (tmp_path / "bad.csv").write_text("u0,y\n0.5,1.0\n")
+    cfg = _write(tmp_path, "model: tube3\nfree: {xi: {init: 1}}\ndata: bad.csv\n")
+    assert main(["fit", str(cfg), "--quiet"]) == 2
+    assert "missing position column(s) x" in capsys.readouterr().err
+    (tmp_path / "bad.csv").write_text("u0,x\n0.5,abc\n")
+    assert main(["fit", str(cfg), "--quiet"]) == 2
+    assert "bad.csv:2: x: not a number: 'abc'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "config",
+    sorted((Path(__file__).parent.parent / "configs").glob("fit_*.yaml")),
+    ids=lambda p: p.stem,
+)
+def test_shipped_fit_configs_converge(config, tmp_path):
+    out = tmp_path / "out.yaml"
+    assert main(["fit", str(config), "--out", str(out), "--quiet"]) == 0
+    record = yaml.safe_load(out.read_text())
+    assert record["status"] == "converged"
+    if "uncertainty" in record:  # the synthetic measurement was made at xi = 2
+        assert abs(record["fitted"]["xi"] - 2.0) <= 3 * record["uncertainty"]["xi"]

@@ -302,3 +302,61 @@ def test_shipped_fit_configs_converge(config, tmp_path):
     assert record["status"] == "converged"
     if "uncertainty" in record:  # the synthetic measurement was made at xi = 2
         assert abs(record["fitted"]["xi"] - 2.0) <= 3 * record["uncertainty"]["xi"]
+
+
+def test_stability_target_of_the_straight_tube_confirmed_by_scan(tmp_path, capsys):
+    out = tmp_path / "s.yaml"
+    cfg = _write(
+        tmp_path,
+        f"""\
+        model: tube3
+        params: {{rho: 11.0}}
+        free:
+          xi: {{init: 1.0, min: 0.1, max: 10.0}}
+        target_stability: {{axis: u0, value: 0.2}}
+        output: {out}
+        """,
+    )
+    assert main(["fit", str(cfg), "--quiet"]) == 0
+    xi = yaml.safe_load(out.read_text())["fitted"]["xi"]
+    capsys.readouterr()
+    assert main(["scan", "--axis", "u0", "--from", "0.05", "--to", "0.6", "--xi", repr(xi),
+                 "--rho", "11", "--json"]) == 0  # fmt: skip
+    events = json.loads(capsys.readouterr().out)["events"]
+    zero = [e["value"] for e in events if e["type"] == "stability_change" and e["branch"] == 0]
+    assert len(zero) == 1 and abs(zero[0] - 0.2) <= 1e-8
+
+
+def test_mpoint_data_fit_recovers_the_stiffness(tmp_path):
+    from hosejax.analysis.roots import Search
+    from hosejax.models import mpoint
+
+    m, search = mpoint.MPoint(3), Search(starts=64)
+    lines = ["u0,x1,x2"]
+    for u in np.linspace(0.5, 1.0, 6).tolist():
+        out = mpoint.analyze(
+            m, Tube3Params(u0=u, xi=2.0), jnp.asarray(search.start_points(2)), search
+        )
+        x = np.asarray(out["x"])
+        k = int(np.nanargmax(np.where(np.isfinite(x[:, 0]), x[:, 0], -np.inf)))  # largest x1
+        lines.append(f"{u!r},{float(x[k, 0])!r},{float(x[k, 1])!r}")
+    (tmp_path / "m.csv").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "m_out.yaml"
+    cfg = _write(
+        tmp_path,
+        f"""\
+        model: mpoint
+        n_segments: 3
+        free:
+          xi: {{init: 1.5, min: 0.1, max: 10.0}}
+        data: m.csv
+        search: {{starts: 64}}
+        optimizer: {{name: adam, steps: 100}}
+        output: {out}
+        """,
+    )
+    assert main(["fit", str(cfg), "--quiet"]) == 0
+    record = yaml.safe_load(out.read_text())
+    np.testing.assert_allclose(record["fitted"]["xi"], 2.0, rtol=1e-6)
+    assert np.asarray(record["data"]["fitted_positions"]).shape == (6, 2)
+    assert main(["plot", str(out)]) == 0

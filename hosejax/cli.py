@@ -433,6 +433,64 @@ def _cmd_fit(args) -> int:
     return 0
 
 
+def _cmd_flutter(args) -> int:
+    from hosejax.analysis.flutter import crossings
+
+    for name in ("beta",):
+        if not 0.0 < getattr(args, name) <= 1.0:
+            raise UsageError(f"--beta (the mass ratio M/(M+m)) must be in (0, 1], got {args.beta}")
+    for name in ("alpha", "sigma"):
+        if getattr(args, name) < 0:
+            raise UsageError(f"--{name} must be >= 0, got {getattr(args, name)}")
+    if args.u_max <= 0:
+        raise UsageError(f"--u-max must be > 0, got {args.u_max}")
+    if args.model == "continuum":
+        from hosejax.models import cantilever
+
+        if args.modes < 2:
+            raise UsageError(f"--modes must be at least 2, got {args.modes}")
+
+        def eig(u):
+            return cantilever.eigenvalues(
+                u, args.beta, args.gamma, args.alpha, args.sigma, args.modes
+            )
+
+        what = f"the continuous cantilever, Galerkin with {args.modes} beam modes"
+    else:
+        import jax
+
+        from hosejax.models import articulated
+
+        if args.joints < 1:
+            raise UsageError(f"--joints must be at least 1, got {args.joints}")
+        model = articulated.Articulated(args.joints, args.e)
+        fn = jax.jit(
+            lambda u: articulated.eigenvalues(
+                model, articulated.PipeParams(u, args.beta, args.gamma, args.alpha, args.sigma)
+            )
+        )
+
+        def eig(u):
+            return np.asarray(fn(u))
+
+        what = f"the articulated pipe, {args.joints} joints, e = {args.e:g}"
+    found = crossings(eig, args.u_max, u_min=1e-9, num=args.num)
+    if args.json:
+        print(json.dumps({"model": args.model, "crossings": [c.to_json() for c in found]}))
+        return 0
+    print(
+        f"pipe conveying fluid, {what}: beta={args.beta:g} gamma={args.gamma:g} "
+        f"alpha={args.alpha:g} sigma={args.sigma:g}; stability crossings for u in (0, {args.u_max:g}]"
+    )
+    if not found:
+        print("  none: stable (or unstable) over the whole range")
+    for c in found:
+        arrow = "loses stability" if c.destabilizing else "regains stability"
+        omega = f", omega = {c.omega:.6g}" if c.type == "flutter" else ""
+        print(f"  u = {c.u:.10g}: {c.type}{omega} ({arrow})")
+    return 0
+
+
 def _cmd_merge(args) -> int:
     from hosejax.sweep.runner import merge_parts
 
@@ -853,6 +911,26 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--force", action="store_true", help="replace an existing output")
     fit.add_argument("--quiet", action="store_true", help="no progress line")
     fit.set_defaults(func=_cmd_fit)
+
+    fl = sub.add_parser(
+        "flutter",
+        help="critical flow velocities of a cantilevered pipe conveying fluid (the garden-hose flutter)",
+        description="Stability of the straight pipe against the dimensionless flow velocity u "
+        "(Paidoussis's variables): every crossing (flutter or divergence) in (0, U_MAX], refined by "
+        "bisection, for the continuous cantilever (Galerkin) or the articulated pipe.",
+    )
+    fl.add_argument("--beta", type=_number, default=0.2, help="mass ratio M/(M+m) (default 0.2)")
+    fl.add_argument("--gamma", type=_number, default=0.0, help="gravity (M+m)gL^3/EI, > 0 hanging")
+    fl.add_argument("--alpha", type=_number, default=0.0, help="Kelvin-Voigt damping")
+    fl.add_argument("--sigma", type=_number, default=0.0, help="external damping")
+    fl.add_argument("--model", choices=("continuum", "articulated"), default="continuum")
+    fl.add_argument("--modes", type=_count, default=14, help="Galerkin modes (continuum)")
+    fl.add_argument("--joints", type=_count, default=16, help="joints N (articulated)")
+    fl.add_argument("--e", type=_number, default=0.5, help="last tube's length / l (articulated)")
+    fl.add_argument("--u-max", type=_number, default=20.0, help="end of the u range (default 20)")
+    fl.add_argument("--num", type=_count, default=400, help="samples along u (default 400)")
+    fl.add_argument("--json", action="store_true", help="print one JSON object")
+    fl.set_defaults(func=_cmd_flutter)
 
     merge = sub.add_parser(
         "merge",

@@ -1,0 +1,172 @@
+"""Pipes conveying fluid (the garden-hose flutter): the Galerkin continuum against the published critical
+flow velocities, the articulated model's convergence to it, Benjamin's N = 2 divergence, and the
+autodiff linearization against an independent symbolic derivation."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import sympy as sp
+
+from hosejax.analysis.flutter import critical_flow, crossings
+from hosejax.models import articulated as ar
+from hosejax.models import cantilever as cl
+
+
+def test_beam_roots_and_modes():
+    lam = cl.beam_roots(6)
+    np.testing.assert_allclose(lam[:2], [1.8751040687, 4.6940911330], rtol=1e-10)
+    np.testing.assert_allclose(np.cos(lam) + 1.0 / np.cosh(lam), 0.0, atol=4e-15)
+    x, w, phi, d1, d2 = cl.modes(20)
+    # orthonormal; clamped (phi = phi' = 0 at 0) and free (phi'' = 0 at 1, seen at the last point)
+    np.testing.assert_allclose((phi * w) @ phi.T, np.eye(20), atol=1e-10)
+    # int phi_s phi_r'''' = lambda^4 delta: by parts, int phi_s'' phi_r'' (both ends' terms vanish)
+    np.testing.assert_allclose(
+        (d2 * w) @ d2.T, np.diag(cl.beam_roots(20) ** 4), rtol=1e-9, atol=1e-6
+    )
+
+
+#: (beta, gamma, alpha, published u_cf, published omega, well-converged Galerkin u_cf (the issue))
+PUBLISHED = [
+    (0.2, 0.0, 0.0, 5.6, None, 5.591),  # Gregory & Paidoussis 1966
+    (0.65, 10.0, 0.0, 12.88, None, 12.880),  # Paidoussis & Issid 1974
+    (0.65, 10.0, 0.0189, 9.85, None, 9.861),
+    (0.23e-3, 61.1, 0.0, 6.15, 21.3, 6.145),  # Paidoussis 1970, FSI Table 3.4, hanging, air
+    (2.03e-3, 42.4, 0.0, 5.62, 19.5, 5.624),
+]
+
+
+@pytest.mark.parametrize("beta, gamma, alpha, u_pub, w_pub, u_conv", PUBLISHED)
+def test_continuum_reproduces_the_published_critical_flow_velocities(
+    beta, gamma, alpha, u_pub, w_pub, u_conv
+):
+    c = critical_flow(lambda u: cl.eigenvalues(u, beta, gamma, alpha, n=14), 20.0, num=200)
+    assert c is not None and c.type == "flutter"
+    assert abs(c.u / u_pub - 1) <= 0.002 + 0.5 * 10 ** -len(str(u_pub).split(".")[1]) / u_pub
+    assert abs(c.u / u_conv - 1) <= 2e-4  # the well-converged value to its 4 figures
+    if w_pub is not None:
+        assert abs(c.omega / w_pub - 1) <= 0.003
+    # converged in the number of modes
+    c10 = critical_flow(lambda u: cl.eigenvalues(u, beta, gamma, alpha, n=10), 20.0, num=200)
+    assert abs(c10.u / c.u - 1) < 1e-3
+
+
+def _articulated_ucf(n, beta=0.2, gamma=0.0):
+    model = ar.Articulated(n)
+    eig = jax.jit(lambda u: ar.eigenvalues(model, ar.PipeParams(u=u, beta=beta, gamma=gamma)))
+    return critical_flow(lambda u: np.asarray(eig(u)), 12.0, u_min=1e-3, num=120)
+
+
+def test_articulated_pipe_converges_to_the_continuum_at_second_order():
+    ref = critical_flow(lambda u: cl.eigenvalues(u, 0.2, 0.0, n=14), 12.0, num=120)
+    errors = []
+    for n in (8, 16, 32):
+        c = _articulated_ucf(n)
+        assert c.type == "flutter"
+        errors.append(abs(c.u - ref.u))
+    rates = np.log2(np.asarray(errors[:-1]) / np.asarray(errors[1:]))
+    assert np.all(rates > 1.8) and np.all(rates < 2.2)  # measured: 2.0, 2.0
+    assert errors[-1] / ref.u < 2e-3
+
+
+def test_two_joint_hanging_pipe_diverges_at_froude_one_over_root_two_beta():
+    # N = 2, e = 1/2, gravity dominating the springs (k/gamma -> 0): U/sqrt(gL) = 1/sqrt(2 beta),
+    # i.e. u = sqrt(gamma/2) in Paidoussis's variables, for any beta
+    model = ar.Articulated(2)
+    eig = jax.jit(lambda u, beta, gamma: ar.eigenvalues(model, ar.PipeParams(u, beta, gamma)))
+    for beta in (0.3, 0.5, 0.8):  # (below beta ~ 0.15 flutter comes first)
+        for gamma, rtol in ((1e6, 1e-4), (1e8, 1e-6)):
+            first = crossings(
+                lambda u, b=beta, g=gamma: np.asarray(eig(u, b, g)),
+                np.sqrt(2 * gamma),
+                u_min=1e-3,
+                num=200,
+            )[0]
+            assert first.type == "divergence" and first.destabilizing
+            np.testing.assert_allclose(first.u, np.sqrt(gamma / 2), rtol=rtol)
+
+
+def _symbolic_matrices(e, beta, gamma, alpha, sigma, u):
+    """M, C, K of the two-joint pipe, derived by hand-written sympy from the same energies."""
+    t = sp.symbols("t")
+    q1, q2 = sp.Function("q1")(t), sp.Function("q2")(t)
+    s = sp.symbols("s")
+    n, l = 2, sp.Rational(1, 2)
+    M, m = sp.nsimplify(beta), 1 - sp.nsimplify(beta)
+    U = u / sp.sqrt(M)
+    e = sp.nsimplify(e)
+    phi1, phi2 = q1, q1 + q2
+    tau1 = sp.Matrix([sp.cos(phi1), sp.sin(phi1)])
+    tau2 = sp.Matrix([sp.cos(phi2), sp.sin(phi2)])
+    j1 = sp.Matrix([(1 - e) * l, 0])
+    j2 = j1 + l * tau1
+    R1, R2 = j1 + s * tau1, j2 + s * tau2  # s along each tube
+    RL = j2 + e * l * tau2
+    T = 0
+    V = sp.Rational(1, 2) * n * (q1**2 + q2**2)
+    for R, tau, length in ((R1, tau1, l), (R2, tau2, e * l)):
+        Rd = R.diff(t)
+        T += sp.integrate(
+            m / 2 * Rd.dot(Rd) + M / 2 * (Rd + U * tau).dot(Rd + U * tau), (s, 0, length)
+        )
+        V -= gamma * sp.integrate(R[0], (s, 0, length))
+    L = T - V
+    qs = [q1, q2]
+    eqs = []
+    for q in qs:
+        qd = q.diff(t)
+        benjamin = M * U * (RL.diff(t) + U * tau2).dot(RL.diff(q))
+        drag = sigma * sum(
+            sp.integrate(R.diff(t).dot(R.diff(q)), (s, 0, length))
+            for R, length in ((R1, l), (R2, e * l))
+        )
+        eqs.append(L.diff(qd).diff(t) - L.diff(q) + benjamin + alpha * n * qd + drag)
+    syms = sp.symbols("a1 a2 b1 b2 c1 c2")
+    subs = {}
+    for k, q in enumerate(qs):
+        subs[q.diff(t, 2)] = syms[4 + k]
+        subs[q.diff(t)] = syms[2 + k]
+    out = [eq.subs(subs) for eq in eqs]
+    out = [o.subs({q1: syms[0], q2: syms[1]}) for o in out]
+    zero = {v: 0 for v in syms}
+    jac = sp.Matrix(out).jacobian(sp.Matrix(syms)).subs(zero)
+    A = np.array(jac.evalf(), dtype=float)
+    return A[:, 4:], A[:, 2:4], A[:, :2]
+
+
+def test_autodiff_linearization_equals_an_independent_symbolic_derivation():
+    par = dict(beta=0.3, gamma=7.0, alpha=0.01, sigma=0.2, u=2.5)
+    e = 0.4
+    model = ar.Articulated(2, e=e)
+    got = ar.linear_matrices(model, ar.PipeParams(**par))
+    want = _symbolic_matrices(e, **par)
+    for g, w, name in zip(got, want, "MCK", strict=True):
+        np.testing.assert_allclose(np.asarray(g), w, rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+def test_nonlinear_equations_are_those_of_the_linearization_for_small_motion():
+    model = ar.Articulated(3)
+    par = ar.PipeParams(u=3.0, beta=0.2, gamma=5.0)
+    M, C, K = ar.linear_matrices(model, par)
+    y = jnp.asarray([1e-6, -2e-6, 1.5e-6, 3e-6, 1e-6, -1e-6])
+    f = ar.vector_field(model, 0.0, y, par)
+    qdd = -jnp.linalg.solve(M, K @ y[:3] + C @ y[3:])
+    np.testing.assert_allclose(f[3:], qdd, rtol=1e-5, atol=1e-15)
+
+
+def test_flutter_command(capsys):
+    from hosejax.cli import main
+
+    assert main(["flutter", "--beta", "0.65", "--gamma", "10", "--alpha", "0.0189", "--json"]) == 0
+    found = __import__("json").loads(capsys.readouterr().out)["crossings"]
+    assert found[0]["type"] == "flutter" and abs(found[0]["u"] / 9.861 - 1) < 2e-4
+    assert main(["flutter", "--beta", "1.5"]) == 2
+    assert "--beta" in capsys.readouterr().err
+
+
+def test_restabilization_window_near_beta_0_3():
+    # u_cf(beta) is S-shaped near beta ~ 0.30: the pipe flutters, regains stability, flutters again
+    found = crossings(lambda u: cl.eigenvalues(u, 0.295, 0.0, n=14), 12.0, num=600)
+    assert [c.destabilizing for c in found] == [True, False, True]
+    assert all(c.type == "flutter" for c in found)
+    assert found[0].u < found[1].u < found[2].u

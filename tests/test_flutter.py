@@ -170,3 +170,21 @@ def test_restabilization_window_near_beta_0_3():
     assert [c.destabilizing for c in found] == [True, False, True]
     assert all(c.type == "flutter" for c in found)
     assert found[0].u < found[1].u < found[2].u
+
+
+def test_past_the_flutter_boundary_the_pipe_settles_on_a_limit_cycle():
+    from hosejax.analysis.limit_cycle import limit_cycle
+
+    model = ar.Articulated(4)
+    eig = jax.jit(lambda u: ar.eigenvalues(model, ar.PipeParams(u, 0.2, 0.0)))
+    onset = critical_flow(lambda u: np.asarray(eig(u)), 12.0, u_min=1e-3, num=120)
+    below = limit_cycle(model, ar.PipeParams(onset.u * 0.98, 0.2, 0.0), t1=150.0, samples=3001)
+    assert below.amplitude < 1e-3  # decays back to the straight state
+    cycles = [limit_cycle(model, ar.PipeParams(onset.u * f, 0.2, 0.0)) for f in (1.02, 1.05)]
+    for c in cycles:
+        assert c.settled and c.amplitude > 0.05
+    # the frequency near onset is the linear flutter frequency; the amplitude grows like
+    # sqrt(u - u_cf) (a supercritical Hopf bifurcation)
+    assert abs(cycles[0].omega / onset.omega - 1) < 0.01
+    ratio = (cycles[1].amplitude / cycles[0].amplitude) ** 2
+    assert abs(ratio / 2.5 - 1) < 0.1

@@ -6,7 +6,8 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.hosejax-installed
 
 CONFIGS := $(sort $(wildcard configs/fig1_*.yaml)) $(sort $(wildcard configs/fig3_*.yaml)) configs/surface4d.yaml \
-           configs/mpoint_refinement.yaml
+           configs/mpoint_refinement.yaml configs/flutter_map.yaml \
+           configs/flutter_limit_cycle.yaml
 
 .PHONY: run test bench lint clean
 
@@ -37,6 +38,13 @@ run: $(STAMP)
 	  --dt 1 --out sweeps/synthetic/snapshots.h5 --force --quiet
 	$(BIN)/hosejax koopman sweeps/synthetic/snapshots.h5 --out sweeps/synthetic/koopman.h5 --force
 	$(BIN)/hosejax plot sweeps/synthetic/koopman.h5
+	@# the flapping pipe past its flutter boundary, filmed, tracked and analysed (the README's walk-through)
+	$(BIN)/hosejax synth --pipe --u 5.4 --out sweeps/flapping --noise 2 --force
+	$(BIN)/hosejax track --left sweeps/flapping/left --right sweeps/flapping/right \
+	  --rest-left sweeps/flapping/rest_left.png --rest-right sweeps/flapping/rest_right.png \
+	  --dt 0.025 --out sweeps/flapping/snapshots.h5 --force --quiet
+	$(BIN)/hosejax koopman sweeps/flapping/snapshots.h5 --out sweeps/flapping/koopman.h5 --force
+	$(BIN)/hosejax plot sweeps/flapping/koopman.h5
 	@echo "done: results (.h5) and figures (.png) are in sweeps/"
 
 ## The test suite (float64 everywhere; a few minutes on 2 cores).

@@ -694,6 +694,10 @@ def _cmd_koopman(args) -> int:
 def _cmd_synth(args) -> int:
     from hosejax.camera import synth
 
+    if args.pipe:
+        return _synth_pipe(args)
+    args.dt = 1.0 if args.dt is None else args.dt
+    args.frames = 69 if args.frames is None else args.frames
     if args.frames < 3:
         raise UsageError(f"--frames must be at least 3, got {args.frames}")
     if args.nodes not in (1, 2, 3):
@@ -715,15 +719,7 @@ def _cmd_synth(args) -> int:
         amplitude=args.amplitude,
         second_mode=second,
     )
-    rendered = synth.render(
-        truth["x"],
-        truth["y"],
-        angle_deg=args.angle,
-        noise=args.noise,
-        tilt_deg=args.tilt,
-        seed=args.seed,
-    )
-    paths = synth.write_experiment(Path(args.out), rendered, truth, overwrite=args.force)
+    paths = _film(synth, truth, args)
     out = Path(args.out)
     nyquist = 0.5 / args.dt
     print(
@@ -744,6 +740,69 @@ def _cmd_synth(args) -> int:
     return 0
 
 
+def _film(synth, truth, args):
+    """Render the true centrelines with the two cameras and write the experiment folder."""
+    rendered = synth.render(
+        truth["x"],
+        truth["y"],
+        angle_deg=args.angle,
+        noise=args.noise,
+        tilt_deg=args.tilt,
+        seed=args.seed,
+    )
+    return synth.write_experiment(Path(args.out), rendered, truth, overwrite=args.force)
+
+
+def _synth_pipe(args) -> int:
+    """`hosejax synth --pipe`: film the simulated articulated pipe flapping past its flutter boundary."""
+    import numpy as np
+
+    from hosejax.analysis.flutter import critical_flow
+    from hosejax.camera import synth
+    from hosejax.models import articulated
+
+    dt = 0.025 if args.dt is None else args.dt
+    frames = 120 if args.frames is None else args.frames
+    if frames < 3:
+        raise UsageError(f"--frames must be at least 3, got {frames}")
+    if not dt > 0:
+        raise UsageError(f"--dt must be > 0, got {dt}")
+    if not 0 < args.beta <= 1:
+        raise UsageError(f"--beta (the mass ratio M/(M+m)) must be in (0, 1], got {args.beta}")
+    if args.joints < 1:
+        raise UsageError(f"--joints must be at least 1, got {args.joints}")
+    if args.noise < 0:
+        raise UsageError(f"--noise must be >= 0, got {args.noise}")
+    model = articulated.Articulated(args.joints)
+    par = articulated.PipeParams(args.u, args.beta, args.gamma)
+    import jax
+
+    eig = jax.jit(
+        lambda u: articulated.eigenvalues(model, articulated.PipeParams(u, args.beta, args.gamma))
+    )
+    onset = critical_flow(lambda u: np.asarray(eig(u)), max(2 * args.u, 1.0), u_min=1e-9, num=200)
+    if onset is None or args.u <= onset.u:
+        where = f"u_cf = {onset.u:.6g}" if onset is not None else "no flutter below 2u"
+        raise UsageError(
+            f"--u {args.u:g} does not flap: the straight pipe is stable there ({where}); choose u a few "
+            "percent above u_cf (hosejax flutter --model articulated --joints N)"
+        )
+    truth = synth.flapping_pipe(model, par, n_frames=frames, dt=dt, settle=args.settle)
+    _film(synth, truth, args)
+    out = Path(args.out)
+    print(
+        f"wrote {frames} stereo frames of the articulated pipe ({args.joints} joints, beta={args.beta:g}, "
+        f"gamma={args.gamma:g}) flapping at u = {args.u:g} (u_cf = {onset.u:.6g}): its frequency is "
+        f"{truth['omega']:.6g} rad per time unit (linear flutter: {onset.omega:.6g}), amplitude "
+        f"{truth['amplitude']:.3g} px, into {out}/"
+    )
+    print(
+        f"  next: hosejax track --left {out}/left --right {out}/right --rest-left {out}/rest_left.png "
+        f"--rest-right {out}/rest_right.png --dt {dt:g} --angle {args.angle:g} --out {out}/snapshots.h5"
+    )
+    return 0
+
+
 def _add_synth_parser(sub) -> None:
     sy = sub.add_parser(
         "synth",
@@ -753,8 +812,16 @@ def _add_synth_parser(sub) -> None:
         "true centrelines beside them.",
     )
     sy.add_argument("--out", required=True, metavar="DIR", help="folder to create")
-    sy.add_argument("--frames", type=_count, default=69, metavar="N", help="default 69 (as §5.5.2)")
-    sy.add_argument("--dt", type=_number, default=1.0, metavar="SECONDS", help="default 1")
+    sy.add_argument(
+        "--frames",
+        type=_count,
+        default=None,
+        metavar="N",
+        help="default 69 (as §5.5.2); 120 --pipe",
+    )
+    sy.add_argument(
+        "--dt", type=_number, default=None, metavar="SECONDS", help="default 1; 0.025 with --pipe"
+    )
     sy.add_argument(
         "--omega",
         type=_number,
@@ -802,6 +869,17 @@ def _add_synth_parser(sub) -> None:
     )
     sy.add_argument("--seed", type=_count, default=0, metavar="N", help="noise seed")
     sy.add_argument("--force", action="store_true", help="replace an existing folder")
+    pipe = sy.add_argument_group(
+        "the flapping pipe (--pipe): film the articulated pipe's nonlinear motion past u_cf instead"
+    )
+    pipe.add_argument("--pipe", action="store_true", help="render the simulated flapping pipe")
+    pipe.add_argument("--u", type=_number, default=5.4, help="flow velocity (default 5.4)")
+    pipe.add_argument("--beta", type=_number, default=0.2, help="mass ratio (default 0.2)")
+    pipe.add_argument("--gamma", type=_number, default=0.0, help="gravity (default 0)")
+    pipe.add_argument("--joints", type=_count, default=4, help="joints N (default 4)")
+    pipe.add_argument(
+        "--settle", type=_number, default=200.0, help="time run before filming (default 200)"
+    )
     sy.set_defaults(func=_cmd_synth)
 
 

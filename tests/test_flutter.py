@@ -138,7 +138,7 @@ def test_autodiff_linearization_equals_an_independent_symbolic_derivation():
     par = dict(beta=0.3, gamma=7.0, alpha=0.01, sigma=0.2, u=2.5)
     e = 0.4
     model = ar.Articulated(2, e=e)
-    got = ar.linear_matrices(model, ar.PipeParams(**par))
+    got = jax.jit(lambda p: ar.linear_matrices(model, p))(ar.PipeParams(**par))
     want = _symbolic_matrices(e, **par)
     for g, w, name in zip(got, want, "MCK", strict=True):
         np.testing.assert_allclose(np.asarray(g), w, rtol=1e-12, atol=1e-12, err_msg=name)
@@ -147,9 +147,9 @@ def test_autodiff_linearization_equals_an_independent_symbolic_derivation():
 def test_nonlinear_equations_are_those_of_the_linearization_for_small_motion():
     model = ar.Articulated(3)
     par = ar.PipeParams(u=3.0, beta=0.2, gamma=5.0)
-    M, C, K = ar.linear_matrices(model, par)
+    M, C, K = jax.jit(lambda p: ar.linear_matrices(model, p))(par)
     y = jnp.asarray([1e-6, -2e-6, 1.5e-6, 3e-6, 1e-6, -1e-6])
-    f = ar.vector_field(model, 0.0, y, par)
+    f = jax.jit(lambda y, p: ar.vector_field(model, 0.0, y, p))(y, par)
     qdd = -jnp.linalg.solve(M, K @ y[:3] + C @ y[3:])
     np.testing.assert_allclose(f[3:], qdd, rtol=1e-5, atol=1e-15)
 
@@ -188,3 +188,129 @@ def test_past_the_flutter_boundary_the_pipe_settles_on_a_limit_cycle():
     assert abs(cycles[0].omega / onset.omega - 1) < 0.01
     ratio = (cycles[1].amplitude / cycles[0].amplitude) ** 2
     assert abs(ratio / 2.5 - 1) < 0.1
+
+
+# ---- the sweep engine and the camera loop --------------------------------------------------------
+
+
+def _sweep(tmp_path, body):
+    import textwrap
+
+    from hosejax.sweep.config import load_config
+    from hosejax.sweep.runner import run_sweep
+
+    path = tmp_path / "pipe.yaml"
+    path.write_text(textwrap.dedent(body).format(out=tmp_path / "pipe.h5"))
+    cfg = load_config(path)
+    run_sweep(cfg)
+    return cfg
+
+
+def test_flutter_sweep_equals_the_crossing_search_point_by_point(tmp_path):
+    import h5py
+
+    from hosejax.cli import main
+
+    _sweep(
+        tmp_path,
+        """\
+        model: articulated
+        n_joints: 4
+        grid:
+          beta: {{values: [0.1, 0.295, 0.6]}}
+          gamma: {{values: [0.0, 10.0]}}
+        compute: [stability, critical_flow]
+        critical_flow: {{u_max: 15, samples: 150, max_crossings: 4}}
+        output: {out}
+        """,
+    )
+    model = ar.Articulated(4)
+    with h5py.File(tmp_path / "pipe.h5") as f:
+        assert f["crossing_u"].dims[2][0].name == "/crossing"
+        for i, beta in enumerate(f["beta"][...]):
+            for j, gamma in enumerate(f["gamma"][...]):
+                eig = jax.jit(
+                    lambda u, b=beta, g=gamma: ar.eigenvalues(model, ar.PipeParams(u, b, g))
+                )
+                want = crossings(lambda u, e=eig: np.asarray(e(u)), 15.0, u_min=1e-9, num=150)
+                n = int(f["crossing_count"][i, j])
+                assert n == len(want)
+                got = f["crossing_u"][i, j][:n]
+                np.testing.assert_allclose(got, [c.u for c in want], rtol=1e-9)
+                first = next(c for c in want if c.destabilizing)
+                np.testing.assert_allclose(f["u_cf"][i, j], first.u, rtol=1e-9)
+                np.testing.assert_allclose(f["u_cf_omega"][i, j], first.omega, rtol=1e-6)
+                assert f["u_cf_type"][i, j] == (1 if first.type == "flutter" else 2)
+                # stability at u = 0 (the default): a horizontal or hanging pipe at rest is stable
+                assert f["stable"][i, j] == 1
+    assert main(["plot", str(tmp_path / "pipe.h5")]) == 0
+    assert (tmp_path / "sweep.png").exists() or any(tmp_path.glob("*.png"))
+
+
+def test_limit_cycle_sweep_equals_the_limit_cycle_function(tmp_path):
+    import h5py
+
+    from hosejax.analysis.limit_cycle import limit_cycle
+
+    _sweep(
+        tmp_path,
+        """\
+        model: articulated
+        n_joints: 4
+        params: {{beta: 0.2}}
+        grid:
+          u: {{values: [5.0, 5.4]}}
+        compute: [limit_cycle]
+        limit_cycle: {{t1: 120, samples: 1201}}
+        output: {out}
+        """,
+    )
+    with h5py.File(tmp_path / "pipe.h5") as f:
+        for k, u in enumerate(f["u"][...]):
+            ref = limit_cycle(ar.Articulated(4), ar.PipeParams(u, 0.2, 0.0), t1=120.0, samples=1201)
+            np.testing.assert_allclose(f["lc_tip"][k], ref.tip, rtol=1e-7, atol=1e-9)
+            np.testing.assert_allclose(f["lc_amplitude"][k], ref.amplitude, rtol=1e-7, atol=1e-9)
+            assert f["lc_status"][k] == 0
+        assert f["lc_amplitude"][0] < 1e-3 < f["lc_amplitude"][1]  # below u_cf it decays
+
+
+def test_the_flapping_pipe_filmed_tracked_and_analysed_gives_its_frequency(tmp_path, capsys):
+    import h5py
+
+    from hosejax.cli import main
+
+    exp = tmp_path / "pipe"
+    assert main(["synth", "--pipe", "--u", "5.4", "--out", str(exp), "--noise", "2"]) == 0
+    truth = np.load(exp / "truth.npz")
+    snaps, koop = tmp_path / "s.h5", tmp_path / "k.h5"
+    assert main(["track", "--left", str(exp / "left"), "--right", str(exp / "right"),
+                 "--rest-left", str(exp / "rest_left.png"), "--rest-right", str(exp / "rest_right.png"),
+                 "--dt", "0.025", "--out", str(snaps), "--quiet"]) == 0  # fmt: skip
+    assert main(["koopman", str(snaps), "--out", str(koop)]) == 0
+    with h5py.File(koop) as f:
+        omega, norms, mean = f["omega"][0], f["mode_norm"][0], int(f["mean_mode"][0])
+    order = [j for j in np.argsort(-np.nan_to_num(norms, nan=-1.0)) if j != mean]
+    leading = abs(omega[order[0]])
+    assert abs(leading / float(truth["omega"]) - 1) < 0.01  # measured: 8e-5
+    # the simulated frequency is the flutter frequency of the nonlinear pipe, near the linear one
+    assert abs(float(truth["omega"]) / 12.599 - 1) < 0.02
+    capsys.readouterr()
+    assert main(["synth", "--pipe", "--u", "5.0", "--out", str(tmp_path / "no")]) == 2
+    assert "does not flap" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "body, needle",
+    [
+        ("model: articulated\ngrid:\n  beta: {values: [0.5, 1.5]}\n", "must be <= 1"),
+        ("model: tube3\nn_joints: 4\ngrid:\n  u0: {values: [0.5]}\n", "setting of model articulated"),
+        ("model: articulated\ngrid:\n  beta: {values: [0.5]}\nlimit_cycle: {t1: 5}\n",
+         "needs limit_cycle in compute"),
+        ("model: articulated\ne: 2\ngrid:\n  beta: {values: [0.5]}\n", "must be in (0, 1]"),
+    ],
+)  # fmt: skip
+def test_bad_articulated_configs(tmp_path, body, needle):
+    from hosejax.sweep.config import ConfigError, parse_config
+
+    with pytest.raises(ConfigError, match=__import__("re").escape(needle)):
+        parse_config(body, source="p.yaml")

@@ -80,7 +80,33 @@ MPOINT = ModelInfo(
     default_compute=("equilibria", "stability"),
 )
 
-MODELS: dict[str, ModelInfo] = {"tube3": TUBE3, "mpoint": MPOINT, **_vi_models()}
+
+def _articulated() -> ModelInfo:
+    from hosejax.models.articulated import PipeParams
+
+    return ModelInfo(
+        name="articulated",
+        description="the articulated cantilevered pipe conveying fluid (Benjamin 1961): flutter",
+        params_class=PipeParams,
+        parameters={
+            "u": ("dimensionless flow velocity (M/EI)^1/2 U L", "1", ">= 0", 0.0, False),
+            "beta": ("mass ratio M/(M+m), at most 1", "1", "> 0", 0.0, True),
+            "gamma": ("gravity (M+m) g L^3/EI, > 0 hanging", "1", "any finite value", None, False),
+            "alpha": ("Kelvin-Voigt damping", "1", ">= 0", 0.0, False),
+            "sigma": ("external damping", "1", ">= 0", 0.0, False),
+        },
+        defaults={"u": 0.0, "beta": 0.2, "gamma": 0.0, "alpha": 0.0, "sigma": 0.0},
+        compute=("stability", "critical_flow", "limit_cycle"),
+        default_compute=("critical_flow",),
+    )
+
+
+MODELS: dict[str, ModelInfo] = {
+    "tube3": TUBE3,
+    "mpoint": MPOINT,
+    **_vi_models(),
+    "articulated": _articulated(),
+}
 
 
 def get(name: str) -> ModelInfo:

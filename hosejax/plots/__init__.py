@@ -57,6 +57,17 @@ def plot_result(result: Result, outdir: Path) -> list[Path]:
     kind = spec.kind
     name = str(result.attrs.get("name", result.path.stem))
     written: list[Path] = []
+    from hosejax.plots import flutter
+
+    if flutter.is_articulated(result):
+        out = []
+        if "limit_cycle" in result.compute:
+            out.append(flutter.limit_cycles(result, outdir / f"{name}_limit_cycle.png"))
+        if "critical_flow" in result.compute and (result.axes[:1] != ["u"] or not out):
+            out.append(flutter.figure(result, outdir / f"{name}.png"))
+        if not out:
+            raise PlotError(f"{result.path}: plots need critical_flow or limit_cycle in compute")
+        return out
     if refine.is_refinement(result):
         return [refine.figure(result, outdir / f"{name}.png", spec)]
     if "integrate" in result.compute:

@@ -90,7 +90,13 @@ TOP_KEYS = (
     "search",
     "study",
     "scalings",
+    "n_joints",
+    "e",
+    "critical_flow",
+    "limit_cycle",
 )
+CYCLE_KEYS = ("t1", "samples", "amplitude0", "rtol", "settle_tol")
+FLOW_KEYS = ("u_max", "samples", "max_crossings")
 SCALINGS = ("fixed_h", "fixed_length")
 SEARCH_KEYS = ("box", "starts", "method", "max_iterations", "ftol", "xtol", "max_roots")
 #: diffrax solvers a trajectories block may name (explicit and implicit ODE solvers)
@@ -246,6 +252,26 @@ class IntegrateSpec:
 
 
 @dataclasses.dataclass(frozen=True)
+class FlowSpec:
+    """Where the critical flow velocity is looked for: u in (0, u_max], `samples` values, then bisection."""
+
+    u_max: float = 20.0
+    samples: int = 200
+    max_crossings: int = 4
+
+
+@dataclasses.dataclass(frozen=True)
+class CycleSpec:
+    """Nonlinear runs of the articulated pipe from near the straight state (`compute: [limit_cycle]`)."""
+
+    t1: float = 300.0
+    samples: int = 3001
+    amplitude0: float = 1e-3
+    rtol: float = 1e-8
+    settle_tol: float = 1e-3
+
+
+@dataclasses.dataclass(frozen=True)
 class SweepConfig:
     """A validated sweep: everything the engine needs, nothing it has to check again."""
 
@@ -265,6 +291,10 @@ class SweepConfig:
     n_segments: int | None = None  # mpoint
     mu_closure: str = "uniform"  # mpoint
     search: object = None  # mpoint: hosejax.analysis.roots.Search
+    n_joints: int | None = None  # articulated
+    e: float = 0.5  # articulated: the last tube's length in units of l
+    flow: FlowSpec | None = None  # articulated: the u range of the critical-flow search
+    cycle: CycleSpec | None = None  # articulated: nonlinear runs (limit cycles)
     study: str | None = None  # "refinement": n_segments is a list
     n_segments_list: tuple[int, ...] = ()
     scalings: tuple[str, ...] = ()
@@ -310,6 +340,14 @@ class SweepConfig:
                 "search": dataclasses.asdict(self.search),
             }
             if self.model == "mpoint"
+            else None,
+            "articulated": {
+                "n_joints": self.n_joints,
+                "e": self.e,
+                "flow": dataclasses.asdict(self.flow) if self.flow else None,
+                "cycle": dataclasses.asdict(self.cycle) if self.cycle else None,
+            }
+            if self.model == "articulated"
             else None,
         }
 
@@ -660,7 +698,7 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
             )
         if kind not in compute:
             compute.append(kind)
-    if "stability" in compute and "equilibria" not in compute:
+    if "stability" in compute and "equilibria" not in compute and "equilibria" in info.compute:
         compute.insert(0, "equilibria")  # stability is of the equilibria: store them too
     trajectories = None
     if "trajectories" in compute:
@@ -792,6 +830,40 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         for key in ("n_segments", "mu_closure", "search", "study"):
             if key in data:
                 raise ctx.error((key,), f"{key} is a setting of model mpoint, not {model}")
+    n_joints, e, flow, cycle = None, 0.5, None, None
+    if model == "articulated":
+        n_joints = _whole(ctx, ("n_joints",), data.get("n_joints", 8), 1)
+        e = _positive(ctx, ("e",), data.get("e", 0.5))
+        if e > 1:
+            raise ctx.error(
+                ("e",), f"the last tube's length in units of l must be in (0, 1], got {e:g}"
+            )
+        block = _mapping(ctx, ("critical_flow",), data.get("critical_flow") or {}, FLOW_KEYS)
+        flow = FlowSpec(
+            _positive(ctx, ("critical_flow", "u_max"), block.get("u_max", 20.0)),
+            _whole(ctx, ("critical_flow", "samples"), block.get("samples", 200), 3),
+            _whole(ctx, ("critical_flow", "max_crossings"), block.get("max_crossings", 4), 1),
+        )
+        if "limit_cycle" in compute:
+            block = _mapping(ctx, ("limit_cycle",), data.get("limit_cycle") or {}, CYCLE_KEYS)
+            cycle = CycleSpec(
+                _positive(ctx, ("limit_cycle", "t1"), block.get("t1", 300.0)),
+                _whole(ctx, ("limit_cycle", "samples"), block.get("samples", 3001), 16),
+                _positive(ctx, ("limit_cycle", "amplitude0"), block.get("amplitude0", 1e-3)),
+                _positive(ctx, ("limit_cycle", "rtol"), block.get("rtol", 1e-8)),
+                _positive(ctx, ("limit_cycle", "settle_tol"), block.get("settle_tol", 1e-3)),
+            )
+        elif "limit_cycle" in data:
+            raise ctx.error(("limit_cycle",), "a limit_cycle block needs limit_cycle in compute")
+        for a in axes:
+            if a.name == "beta" and np.any(np.asarray(a.values) > 1):
+                raise ctx.error(("grid", "beta"), "the mass ratio beta = M/(M+m) must be <= 1")
+        if fixed.get("beta", 0.2) > 1:
+            raise ctx.error(("params", "beta"), "the mass ratio beta = M/(M+m) must be <= 1")
+    else:
+        for key in ("n_joints", "e", "critical_flow", "limit_cycle"):
+            if key in data:
+                raise ctx.error((key,), f"{key} is a setting of model articulated, not {model}")
     params = {k: float(info.defaults[k]) for k in names if k not in axis_names}
     params.update(fixed)
     return SweepConfig(
@@ -814,6 +886,10 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         study=study,
         n_segments_list=n_list,
         scalings=scalings,
+        n_joints=n_joints,
+        e=e,
+        flow=flow,
+        cycle=cycle,
         description=description,
         source=text,
         path=path,

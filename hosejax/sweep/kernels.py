@@ -111,6 +111,10 @@ FOLD_DOC = TUBE3.dim_docs["fold"]
 
 
 def grid_variables(cfg: SweepConfig) -> tuple[Variable, ...]:
+    if cfg.model == "articulated":
+        from hosejax.sweep import articulated_kernels
+
+        return articulated_kernels.variables(cfg)
     if cfg.model == "mpoint":
         from hosejax.sweep import mpoint_kernels
 
@@ -366,7 +370,7 @@ def groups(cfg: SweepConfig) -> list[Group]:
     out = []
     # The m-point kernels (Newton and LAPACK eigensolves inside loops) deadlock XLA:CPU when sharded
     # over several host devices, so they run on one device.
-    mpoint = cfg.model == "mpoint"
+    mpoint = cfg.model in ("mpoint", "articulated")  # (the articulated pipe's eigenvalues, too)
     grid_vars = grid_variables(cfg)
     if grid_vars:
         out.append(
@@ -453,6 +457,10 @@ def group_kernel(cfg: SweepConfig, group: Group, task: int = 0) -> GroupKernel:
             from hosejax.sweep import mpoint_kernels
 
             fn = mpoint_kernels.make_grid_kernel(cfg)
+        elif cfg.model == "articulated":
+            from hosejax.sweep import articulated_kernels
+
+            fn = articulated_kernels.make_grid_kernel(cfg)
         else:
             fn = make_grid_kernel(cfg)
         return GroupKernel(fn, (fixed,), lambda a, b: points(axes_values, a, b))

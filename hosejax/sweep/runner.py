@@ -163,6 +163,15 @@ def layout(cfg: SweepConfig) -> Layout:
                 {"long_name": "fixed_h: h as given; fixed_length: h = L/n, L = n_0 h"},
             )
         )
+    elif cfg.model == "articulated":
+        from hosejax.sweep import articulated_kernels
+
+        for dim, n in articulated_kernels.dims(cfg).items():
+            doc = articulated_kernels.DIM_DOCS[dim]
+            coords.append(Coordinate(dim, np.arange(n, dtype=np.int32), {"long_name": doc}))
+        if cfg.cycle is not None and "limit_cycle" in cfg.compute:
+            times = np.linspace(0.0, cfg.cycle.t1, cfg.cycle.samples)
+            statics.append(("lc_t", ("lc_time",), times, {"long_name": "time tau of lc_tip"}))
     elif cfg.model == "mpoint":
         from hosejax.sweep import mpoint_kernels
 

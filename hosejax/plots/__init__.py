@@ -65,6 +65,8 @@ def plot_result(result: Result, outdir: Path) -> list[Path]:
             out.append(flutter.limit_cycles(result, outdir / f"{name}_limit_cycle.png"))
         if "critical_flow" in result.compute and (result.axes[:1] != ["u"] or not out):
             out.append(flutter.figure(result, outdir / f"{name}.png"))
+            if len(result.axes) >= 2 and min(len(result.axis(a)) for a in result.axes[:2]) >= 4:
+                out.append(flutter.stability_map(result, outdir / f"{name}_map.png"))
         if not out:
             raise PlotError(f"{result.path}: plots need critical_flow or limit_cycle in compute")
         return out

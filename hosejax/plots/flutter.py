@@ -101,3 +101,27 @@ def limit_cycles(result, path: Path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def stability_map(result, path: Path) -> Path:
+    """u_cf over the first two axes (a (beta, gamma) map, say) as a colour map, types hatched."""
+    axes = result.axes
+    x, y = result.axis(axes[0]), result.axis(axes[1])
+    index = tuple(slice(None) if i < 2 else 0 for i in range(len(axes)))
+    u_cf = np.asarray(result.file["u_cf"][...])[index]
+    kind = np.asarray(result.file["u_cf_type"][...])[index]
+    fig, ax = plt.subplots(figsize=(7, 5))
+    mesh = ax.pcolormesh(x, y, u_cf.T, shading="nearest", cmap="viridis")
+    fig.colorbar(mesh, ax=ax, label="critical flow velocity u_cf")
+    div = kind.T == 2
+    if div.any():
+        X, Y = np.meshgrid(x, y)
+        ax.plot(X[div], Y[div], "w+", ms=5, label="divergence (else flutter)")
+        ax.legend(fontsize=8)
+    ax.set_xlabel(axes[0])
+    ax.set_ylabel(axes[1])
+    ax.set_title(f"{result.attrs.get('name', '')}: u_cf over ({axes[0]}, {axes[1]})", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

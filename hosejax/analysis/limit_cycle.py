@@ -12,6 +12,7 @@ the sweep engine vmaps it over grid points (`compute: [limit_cycle]`).
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import diffrax
 import jax
@@ -72,6 +73,18 @@ def measure(ts, tip, settle_tol):
     return jnp.max(jnp.abs(late)), omega, settled
 
 
+@functools.lru_cache(maxsize=16)
+def _compiled(model, t1, samples, amplitude0, rtol, settle_tol):
+    """One jitted run per model and settings: calls at other parameters do not recompile."""
+
+    @jax.jit
+    def run(p):
+        ts, tip, ok = solve_tip(model, p, t1, samples, amplitude0, rtol)
+        return (tip, ok, *measure(ts, tip, settle_tol))
+
+    return run
+
+
 def limit_cycle(
     model: ar.Articulated,
     par: ar.PipeParams,
@@ -83,11 +96,9 @@ def limit_cycle(
 ) -> LimitCycle:
     """One nonlinear run and its late motion (module docstring)."""
 
-    @jax.jit
-    def run(p):
-        ts, tip, ok = solve_tip(model, p, t1, samples, amplitude0, rtol)
-        return (tip, ok, *measure(ts, tip, settle_tol))
-
+    run = _compiled(
+        model, float(t1), int(samples), float(amplitude0), float(rtol), float(settle_tol)
+    )
     tip, ok, amp, omega, settled = (np.asarray(v) for v in run(par))
     ts = np.linspace(0.0, t1, samples)
     return LimitCycle(float(par.u), float(amp), float(omega), bool(settled), bool(ok), ts, tip)

@@ -8,7 +8,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from hosejax.models.registry import MODELS
 from hosejax.params import ParameterError
@@ -22,7 +21,9 @@ from hosejax.sweep.config import (
     _positive,
     _string,
     _whole,
+    load_yaml,
     parse_params,
+    read_config_text,
 )
 
 __all__ = ["FitConfig", "Free", "Target", "DataSpec", "OptimizerSpec", "load_fit", "parse_fit"]
@@ -276,12 +277,7 @@ def _read_data(ctx, path_text, base: Path, info, dof, free_names) -> DataSpec:
 
 def parse_fit(text: str, source: str = "<fit config>", path: Path | None = None) -> FitConfig:
     ctx = _Context(source, text)
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f"{source}:{mark.line + 1}" if mark is not None else source
-        raise ConfigError(f"{where}: not valid YAML: {getattr(err, 'problem', err)}") from None
+    data = load_yaml(text, source)
     if data is None:
         raise ConfigError(
             f"{source}: the file is empty; a fit needs model, free and a target or data"
@@ -374,10 +370,6 @@ def parse_fit(text: str, source: str = "<fit config>", path: Path | None = None)
 
 def load_fit(path: str | Path) -> FitConfig:
     path = Path(path)
-    if not path.exists():
-        raise ConfigError(f"{path}: no such file; give a fit config (see configs/fit_*.yaml)")
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as err:
-        raise ConfigError(f"{path}: cannot read it ({err})") from None
-    return parse_fit(text, str(path), path)
+    return parse_fit(
+        read_config_text(path, "a fit config (see configs/fit_*.yaml)"), str(path), path
+    )

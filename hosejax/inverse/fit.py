@@ -173,19 +173,20 @@ def _all_equilibria(cfg: FitConfig, p: Tube3Params) -> np.ndarray:
     if cfg.model == "tube3":
         from hosejax.models import tube3
 
-        eq = tube3.analyze(p)
-        return np.asarray(eq.x, np.float64).reshape(-1, 1)
+        if "tube3" not in _ANALYZE:
+            _ANALYZE["tube3"] = jax.jit(lambda q: tube3.analyze(q).x)
+        return np.asarray(_ANALYZE["tube3"](p), np.float64).reshape(-1, 1)
     key = (cfg.n_segments, cfg.mu_closure, cfg.search)
-    if key not in _MPOINT_ANALYZE:
+    if key not in _ANALYZE:
         from hosejax.models import mpoint
 
         m = mpoint.MPoint(cfg.n_segments, cfg.mu_closure)
         starts = jnp.asarray(cfg.search.start_points(m.dof))
-        _MPOINT_ANALYZE[key] = jax.jit(lambda q: mpoint.analyze(m, q, starts, cfg.search)["x"])
-    return np.asarray(_MPOINT_ANALYZE[key](p), np.float64)
+        _ANALYZE[key] = jax.jit(lambda q: mpoint.analyze(m, q, starts, cfg.search)["x"])
+    return np.asarray(_ANALYZE[key](p), np.float64)
 
 
-_MPOINT_ANALYZE: dict = {}  # one compiled search per model structure
+_ANALYZE: dict = {}  # one compiled equilibrium search per model (structure)
 
 
 def _row_params(p: Tube3Params, cfg: FitConfig, row) -> Tube3Params:
@@ -368,7 +369,9 @@ def run_fit(cfg: FitConfig, progress: bool = False, log=None) -> FitResult:
         nearest_now = _assign(cfg, Tube3Params(**{**base.to_dict(), **fitted}))[0]
         still = np.all(np.isclose(nearest_now, xs, rtol=1e-8, atol=1e-10), axis=1)
         m, n = r.size, len(free)
-        J = np.asarray(jax.jacfwd(lambda ph: residual_phys(ph, warm)[0])(jnp.asarray(phi)))
+        J = np.asarray(
+            jax.jit(jax.jacfwd(lambda ph, w: residual_phys(ph, w)[0]))(jnp.asarray(phi), warm)
+        )
         s2 = float(r @ r) / max(m - n, 1) if cfg.data.sigma is None else 1.0
         try:
             cov = s2 * np.linalg.inv(J.T @ J)

@@ -25,8 +25,8 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
+from hosejax.models import linear, tube3
 from hosejax.models import mpoint as mpoint_model
-from hosejax.models import tube3
 from hosejax.params import Tube3Params
 
 __all__ = ["Physics", "physics_for", "newton_root", "equilibrium", "fold", "threshold", "at"]
@@ -45,21 +45,12 @@ class Physics:
     steady: Callable  # (x, p) -> (d,)
 
     def linearization(self, x, p):
-        """Jacobian of the first-order system at an equilibrium: [[0, I], [−M⁻¹K, −M⁻¹C]]."""
-        d = self.dof
-        zero = jnp.zeros(d)
-        jac = jax.jacfwd(lambda z: self.residual(z[:d], z[d : 2 * d], z[2 * d :], p))(
-            jnp.concatenate([x, zero, zero])
-        )
-        K, C, M = jac[:, :d], jac[:, d : 2 * d], jac[:, 2 * d :]
-        lower = -jnp.linalg.solve(M, jnp.concatenate([K, C], axis=1))
-        upper = jnp.concatenate([jnp.zeros((d, d)), jnp.eye(d)], axis=1)
-        return jnp.concatenate([upper, lower], axis=0)
+        """Jacobian of the first-order system at an equilibrium (`hosejax.models.linear`)."""
+        M, C, K = linear.residual_matrices(lambda a, b, c: self.residual(a, b, c, p), x, self.dof)
+        return linear.first_order(M, C, K)
 
     def leading_eigenvalue(self, x, p):
-        ev = jnp.linalg.eigvals(self.linearization(x, p))
-        k = jnp.argmax(jnp.real(ev))
-        return jnp.real(ev)[k], jnp.imag(ev)[k]
+        return linear.leading(jnp.linalg.eigvals(self.linearization(x, p)))
 
 
 def physics_for(model: str, n_segments: int = 3, mu_closure: str = "uniform") -> Physics:

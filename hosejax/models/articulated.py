@@ -30,6 +30,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hosejax.models import linear
+
 __all__ = [
     "Articulated",
     "PipeParams",
@@ -146,19 +148,14 @@ def residual(model: Articulated, q, qd, qdd, par: PipeParams):
 
 def linear_matrices(model: Articulated, par: PipeParams):
     """(M, C, K) of M q̈ + C q̇ + K q = 0 about the straight state, by autodiff of `residual`."""
-    d = model.dof
-    z = jnp.zeros(3 * d)
-    jac = jax.jacfwd(lambda v: residual(model, v[:d], v[d : 2 * d], v[2 * d :], par))(z)
-    return jac[:, 2 * d :], jac[:, d : 2 * d], jac[:, :d]
+    return linear.residual_matrices(
+        lambda a, b, c: residual(model, a, b, c, par), jnp.zeros(model.dof), model.dof
+    )
 
 
 def eigenvalues(model: Articulated, par: PipeParams):
     """The 2N eigenvalues λ (q ∝ e^{λτ}) of the linearization about the straight state."""
-    M, C, K = linear_matrices(model, par)
-    d = model.dof
-    lower = -jnp.linalg.solve(M, jnp.concatenate([K, C], axis=1))
-    A = jnp.concatenate([jnp.concatenate([jnp.zeros((d, d)), jnp.eye(d)], axis=1), lower], axis=0)
-    return jnp.linalg.eigvals(A)
+    return jnp.linalg.eigvals(linear.first_order(*linear_matrices(model, par)))
 
 
 def vector_field(model: Articulated, t, y, par: PipeParams):

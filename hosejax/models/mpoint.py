@@ -39,6 +39,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
+from hosejax.models import linear
 from hosejax.params import Tube3Params
 
 __all__ = [
@@ -199,23 +200,13 @@ def linearization(model: MPoint, x, p: Tube3Params):
     $C = \partial R/\partial x'$, $M = \partial R/\partial x''$ at (x, 0, 0), by one `jacfwd` of the
     residual (the derivative of M multiplies R = 0). Equal to `jax.jacfwd` of `vector_field` there, at a
     fraction of its cost."""
-    d = model.dof
-    x = jnp.asarray(x, jnp.float64)
-    zero = jnp.zeros(d)
-    jac = jax.jacfwd(lambda z: residual(model, z[:d], z[d : 2 * d], z[2 * d :], p))(
-        jnp.concatenate([x, zero, zero])
-    )
-    K, C, M = jac[:, :d], jac[:, d : 2 * d], jac[:, 2 * d :]
-    lower = -jnp.linalg.solve(M, jnp.concatenate([K, C], axis=1))
-    upper = jnp.concatenate([jnp.zeros((d, d)), jnp.eye(d)], axis=1)
-    return jnp.concatenate([upper, lower], axis=0)
+    M, C, K = linear.residual_matrices(lambda a, b, c: residual(model, a, b, c, p), x, model.dof)
+    return linear.first_order(M, C, K)
 
 
 def leading_eigenvalue(model: MPoint, x, p: Tube3Params):
     """(Re, Im) of the eigenvalue with the largest real part of the linearization at the equilibrium x."""
-    ev = jnp.linalg.eigvals(linearization(model, x, p))
-    k = jnp.argmax(jnp.real(ev))
-    return jnp.real(ev)[k], jnp.imag(ev)[k]
+    return linear.leading(jnp.linalg.eigvals(linearization(model, x, p)))
 
 
 def analyze(model: MPoint, p: Tube3Params, starts, search) -> dict:

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hosejax.models import articulated as ar
+from hosejax.models import linear
 from hosejax.sweep.kernels import Variable
 
 DIM_DOCS = {
@@ -92,12 +93,7 @@ def _matrices(m: ar.Articulated, par: ar.PipeParams):
 
 def _eigs(mats, u):
     M, C0, C1, K0, K1, K2 = mats
-    d = M.shape[0]
-    C = C0 + u * C1
-    K = K0 + u * K1 + u**2 * K2
-    lower = -jnp.linalg.solve(M, jnp.concatenate([K, C], axis=1))
-    A = jnp.concatenate([jnp.concatenate([jnp.zeros((d, d)), jnp.eye(d)], axis=1), lower], axis=0)
-    return jnp.linalg.eigvals(A)
+    return jnp.linalg.eigvals(linear.first_order(M, C0 + u * C1, K0 + u * K1 + u**2 * K2))
 
 
 def _growth(mats, u):

@@ -631,13 +631,7 @@ def parse_params(ctx, data: dict, info) -> dict[str, float]:
 def parse_config(text: str, source: str = "<config>", path: Path | None = None) -> SweepConfig:
     """Validate a config given as YAML text; raise `ConfigError` naming the first problem found."""
     ctx = _Context(source, text)
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f"{source}:{mark.line + 1}" if mark is not None else source
-        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
-        raise ConfigError(f"{where}: not valid YAML: {problem}") from None
+    data = load_yaml(text, source)
     if data is None:
         raise ConfigError(f"{source}: the file is empty; a config needs at least model and grid")
     data = _mapping(ctx, (), data, TOP_KEYS)
@@ -896,20 +890,33 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
     )
 
 
-def load_config(path: str | Path) -> SweepConfig:
-    """Read and validate a config file; unreadable files raise `ConfigError` too."""
-    path = Path(path)
+def read_config_text(path: Path, what: str = "a YAML config (see configs/)") -> str:
+    """The text of a config file; a missing, unreadable or non-text file raises `ConfigError`."""
     try:
-        text = path.read_text(encoding="utf-8")
+        return Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ConfigError(
-            f"{path}: no such file; give the path of a YAML config (see configs/)"
-        ) from None
+        raise ConfigError(f"{path}: no such file; give the path of {what}") from None
     except IsADirectoryError:
         raise ConfigError(f"{path}: is a folder, not a config file") from None
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(f"{path}: cannot read it ({err})") from None
-    return parse_config(text, source=str(path), path=path)
+
+
+def load_yaml(text: str, source: str):
+    """The YAML document in `text`; a syntax error raises `ConfigError` naming the line."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f"{source}:{mark.line + 1}" if mark is not None else source
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ConfigError(f"{where}: not valid YAML: {problem}") from None
+
+
+def load_config(path: str | Path) -> SweepConfig:
+    """Read and validate a config file; unreadable files raise `ConfigError` too."""
+    path = Path(path)
+    return parse_config(read_config_text(path), source=str(path), path=path)
 
 
 def units(name: str) -> str:

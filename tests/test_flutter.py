@@ -247,10 +247,8 @@ def test_flutter_sweep_equals_the_crossing_search_point_by_point(tmp_path):
     assert (tmp_path / "sweep.png").exists() or any(tmp_path.glob("*.png"))
 
 
-def test_limit_cycle_sweep_equals_the_limit_cycle_function(tmp_path):
+def test_limit_cycle_sweep_decays_below_and_flaps_at_the_flutter_frequency_above(tmp_path):
     import h5py
-
-    from hosejax.analysis.limit_cycle import limit_cycle
 
     _sweep(
         tmp_path,
@@ -265,13 +263,19 @@ def test_limit_cycle_sweep_equals_the_limit_cycle_function(tmp_path):
         output: {out}
         """,
     )
+    model = ar.Articulated(4)
+    eig = jax.jit(lambda u: ar.eigenvalues(model, ar.PipeParams(u, 0.2, 0.0)))
+    onset = critical_flow(lambda u: np.asarray(eig(u)), 12.0, u_min=1e-3, num=120)  # 5.2150
     with h5py.File(tmp_path / "pipe.h5") as f:
-        for k, u in enumerate(f["u"][...]):
-            ref = limit_cycle(ar.Articulated(4), ar.PipeParams(u, 0.2, 0.0), t1=120.0, samples=1201)
-            np.testing.assert_allclose(f["lc_tip"][k], ref.tip, rtol=1e-7, atol=1e-9)
-            np.testing.assert_allclose(f["lc_amplitude"][k], ref.amplitude, rtol=1e-7, atol=1e-9)
-            assert f["lc_status"][k] == 0
-        assert f["lc_amplitude"][0] < 1e-3 < f["lc_amplitude"][1]  # below u_cf it decays
+        assert list(f["lc_status"][...]) == [0, 0]
+        # the start, q_k = 1e-3 at every joint: Y_L = sum_k l_k sin(k 1e-3) (clamp piece l/2 along X)
+        lengths = np.array([0.25, 0.25, 0.25, 0.125])
+        tip0 = np.sum(lengths * np.sin(1e-3 * np.arange(1, 5)))
+        np.testing.assert_allclose(f["lc_tip"][:, 0], tip0, rtol=1e-12)
+        np.testing.assert_allclose(f["lc_t"][[0, -1]], [0.0, 120.0])
+        assert f["lc_amplitude"][0] < 1e-3 and f["lc_settled"][0] == 0  # below u_cf: it decays
+        assert f["lc_amplitude"][1] > 0.05  # above: it flaps, at the linear flutter frequency
+        assert abs(f["lc_omega"][1] / onset.omega - 1) < 0.02
 
 
 def test_the_flapping_pipe_filmed_tracked_and_analysed_gives_its_frequency(tmp_path, capsys):

@@ -11,7 +11,7 @@ y = [x, x'] at x' = 0. Compared on the same points with the same starts in one r
   (method "hybr", xtol 1e-13 so that it reaches ftol) on the single-point `mpoint.steady_residual`
   and its `jax.jacfwd`, each jitted once (parameters passed as arguments, so nothing recompiles) and
   called from Python with numpy conversion; converged roots kept and de-duplicated with the same box, `ftol` and relative `xtol` as
-  `hosejax.analysis.roots.find_roots`; then `numpy.linalg.eigvals` of the jitted Jacobian of
+  `hosejax.numerics.roots.find_roots`; then `numpy.linalg.eigvals` of the jitted Jacobian of
   `mpoint.vector_field` at each distinct root. The loop is timed on a random subset of the same points
   and checked against hosejax there (roots matched within 1e-6, eigenvalues compared on the matches).
 A breakdown of the hosejax cost goes into the summary: the pieces of one damped Newton iteration
@@ -29,9 +29,9 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.optimize import root
 
-from hosejax.analysis.roots import Search
-from hosejax.models import mpoint
-from hosejax.params import Tube3Params
+from hosejax.numerics.roots import Search
+from hosejax.models.mpoint import equations as mpoint
+from hosejax.models.tube3.params import Tube3Params
 
 N_SEGMENTS = 16
 MATCH_TOL = 1e-6

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hosejax.params import Tube3Params
+from hosejax.models.tube3.params import Tube3Params
 from hosejax.sweep import kernels, runner
 from hosejax.sweep.config import parse_config
 

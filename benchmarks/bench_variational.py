@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hosejax.integrate import schemes, variational
-from hosejax.models.oscillator import OscillatorParams
+from hosejax.models.vi.oscillator import OscillatorParams
 
 BATCH = 1000
 M, K, H = 1.0, 1.0, 0.5

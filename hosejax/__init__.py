@@ -13,7 +13,7 @@ from hosejax.devices import configure_cpu_devices  # noqa: E402
 
 configure_cpu_devices()
 
-from hosejax.params import THESIS_DEFAULTS, ParameterError, Tube3Params  # noqa: E402
+from hosejax.models.tube3.params import THESIS_DEFAULTS, ParameterError, Tube3Params  # noqa: E402
 
 __version__ = "0.1.0"
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hosejax.params import PARAMETER_INFO, PARAMETER_NAMES, THESIS_DEFAULTS, ParameterError
+from hosejax.models.tube3.params import PARAMETER_INFO, PARAMETER_NAMES, THESIS_DEFAULTS, ParameterError
 from hosejax.plots.common import PlotError
 from hosejax.sweep.config import ConfigError
 from hosejax.sweep.distributed import DistributedError
@@ -104,8 +104,8 @@ def _add_model_flags(parser: argparse.ArgumentParser) -> None:
 
 
 def _mpoint_from_args(args):
-    from hosejax.analysis.roots import Search
-    from hosejax.models.mpoint import MPoint
+    from hosejax.numerics.roots import Search
+    from hosejax.models.mpoint.equations import MPoint
 
     if args.n_segments is None:
         raise UsageError("--model mpoint needs --n-segments N (a whole number >= 2)")
@@ -122,7 +122,7 @@ def _mpoint_from_args(args):
 
 
 def _params_from_args(args, exclude: str | None = None):
-    from hosejax.params import Tube3Params
+    from hosejax.models.tube3.params import Tube3Params
 
     values = {n: getattr(args, n) for n in PARAMETER_NAMES if getattr(args, n) is not None}
     if exclude is not None and exclude in values:
@@ -159,8 +159,8 @@ def _point_result(p) -> dict:
     import jax
     import numpy as np
 
-    from hosejax.analysis.stability import classify
-    from hosejax.models import tube3
+    from hosejax.numerics.stability import classify
+    from hosejax.models.tube3 import equations as tube3
 
     an = jax.tree.map(np.asarray, jax.jit(tube3.analyze)(p))
     rows = []
@@ -189,7 +189,7 @@ def _mpoint_point_result(model, search, p) -> dict:
     import jax.numpy as jnp
     import numpy as np
 
-    from hosejax.models import mpoint
+    from hosejax.models.mpoint import equations as mpoint
 
     starts = jnp.asarray(search.start_points(model.dof))
     a = jax.tree.map(np.asarray, jax.jit(lambda q: mpoint.analyze(model, q, starts, search))(p))
@@ -276,7 +276,7 @@ def _cmd_point(args) -> int:
 
 
 def _cmd_scan(args) -> int:
-    from hosejax.analysis.events import scan
+    from hosejax.models.tube3.events import scan
 
     if args.axis not in PARAMETER_NAMES:
         raise UsageError(
@@ -292,7 +292,7 @@ def _cmd_scan(args) -> int:
         raise UsageError(f"--num must be at least 2 (got {args.num})")
     p = _params_from_args(args, exclude=args.axis)
     if args.model == "mpoint":
-        from hosejax.analysis import mpoint_events
+        from hosejax.models.mpoint import events as mpoint_events
 
         model, search = _mpoint_from_args(args)
         events = mpoint_events.scan(model, p, args.axis, args.start, args.stop, args.num, search)
@@ -434,7 +434,7 @@ def _cmd_fit(args) -> int:
 
 
 def _cmd_flutter(args) -> int:
-    from hosejax.analysis.flutter import crossings
+    from hosejax.models.pipes.flutter import crossings
 
     for name in ("beta",):
         if not 0.0 < getattr(args, name) <= 1.0:
@@ -445,7 +445,7 @@ def _cmd_flutter(args) -> int:
     if args.u_max <= 0:
         raise UsageError(f"--u-max must be > 0, got {args.u_max}")
     if args.model == "continuum":
-        from hosejax.models import cantilever
+        from hosejax.models.pipes import cantilever
 
         if args.modes < 2:
             raise UsageError(f"--modes must be at least 2, got {args.modes}")
@@ -459,7 +459,7 @@ def _cmd_flutter(args) -> int:
     else:
         import jax
 
-        from hosejax.models import articulated
+        from hosejax.models.pipes import articulated
 
         if args.joints < 1:
             raise UsageError(f"--joints must be at least 1, got {args.joints}")
@@ -757,9 +757,9 @@ def _synth_pipe(args) -> int:
     """`hosejax synth --pipe`: film the simulated articulated pipe flapping past its flutter boundary."""
     import numpy as np
 
-    from hosejax.analysis.flutter import critical_flow
+    from hosejax.models.pipes.flutter import critical_flow
     from hosejax.camera import synth
-    from hosejax.models import articulated
+    from hosejax.models.pipes import articulated
 
     dt = 0.025 if args.dt is None else args.dt
     frames = 120 if args.frames is None else args.frames

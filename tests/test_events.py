@@ -6,10 +6,10 @@ import pytest
 import reference as ref
 from scipy.optimize import brentq
 
-from hosejax.analysis.events import scan
-from hosejax.analysis.polynomial import REAL
-from hosejax.models import tube3
-from hosejax.params import ParameterError, Tube3Params
+from hosejax.models.tube3.events import scan
+from hosejax.numerics.polynomial import REAL
+from hosejax.models.tube3 import equations as tube3
+from hosejax.models.tube3.params import ParameterError, Tube3Params
 
 THESIS = dict(ref.THESIS)
 analyze_batch = jax.jit(jax.vmap(tube3.analyze))

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from hosejax.analysis.flutter import critical_flow, crossings
-from hosejax.models import articulated as ar
-from hosejax.models import cantilever as cl
+from hosejax.models.pipes.flutter import critical_flow, crossings
+from hosejax.models.pipes import articulated as ar
+from hosejax.models.pipes import cantilever as cl
 
 
 def test_beam_roots_and_modes():
@@ -173,7 +173,7 @@ def test_restabilization_window_near_beta_0_3():
 
 
 def test_past_the_flutter_boundary_the_pipe_settles_on_a_limit_cycle():
-    from hosejax.analysis.limit_cycle import limit_cycle
+    from hosejax.models.pipes.limit_cycle import limit_cycle
 
     model = ar.Articulated(4)
     eig = jax.jit(lambda u: ar.eigenvalues(model, ar.PipeParams(u, 0.2, 0.0)))

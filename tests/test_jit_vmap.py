@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import reference as ref
 
-from hosejax.models import tube3
-from hosejax.params import PARAMETER_NAMES, Tube3Params
+from hosejax.models.tube3 import equations as tube3
+from hosejax.models.tube3.params import PARAMETER_NAMES, Tube3Params
 
 
 def _leaves_equal(a, b):

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 import reference as ref
 
-from hosejax.analysis.roots import Search
-from hosejax.models import mpoint, tube3
-from hosejax.params import Tube3Params
+from hosejax.numerics.roots import Search
+from hosejax.models.mpoint import equations as mpoint
+from hosejax.models.tube3 import equations as tube3
+from hosejax.models.tube3.params import Tube3Params
 
 CLOSURES = ("uniform", "momentum")
 

@@ -3,8 +3,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from hosejax import params as hp
-from hosejax.params import ParameterError, Tube3Params
+from hosejax.models.tube3 import params as hp
+from hosejax.models.tube3.params import ParameterError, Tube3Params
 
 
 def test_defaults_are_the_thesis_parameters():

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from hosejax.analysis.polynomial import (
+from hosejax.numerics.polynomial import (
     ABSENT,
     COMPLEX,
     REAL,

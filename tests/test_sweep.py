@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hosejax.analysis.events import scan
+from hosejax.models.tube3.events import scan
 from hosejax.cli import main
-from hosejax.models import tube3
-from hosejax.params import Tube3Params
+from hosejax.models.tube3 import equations as tube3
+from hosejax.models.tube3.params import Tube3Params
 from hosejax.sweep.config import load_config
 from hosejax.sweep.grid import flat_range_slabs
 from hosejax.sweep.runner import SweepError, run_sweep

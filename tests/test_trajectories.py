@@ -9,8 +9,8 @@ import reference as ref
 from scipy.integrate import solve_ivp
 
 from hosejax.integrate import trajectories as tr
-from hosejax.models import tube3
-from hosejax.params import Tube3Params
+from hosejax.models.tube3 import equations as tube3
+from hosejax.models.tube3.params import Tube3Params
 from hosejax.sweep.config import ConfigError, parse_config
 from hosejax.sweep.runner import run_sweep
 

@@ -14,8 +14,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from hosejax.integrate import schemes, variational
-from hosejax.models import circle, oscillator
-from hosejax.params import ParameterError
+from hosejax.models.vi import circle, oscillator
+from hosejax.models.tube3.params import ParameterError
 
 OSC = oscillator.OscillatorParams()  # m = k = 1
 

@@ -331,7 +331,7 @@ def flapping_pipe(
     *,
     height: int | None = None,
 ) -> dict:
-    r"""True centrelines of the articulated pipe (`hosejax.models.articulated`) flapping past its
+    r"""True centrelines of the articulated pipe (`hosejax.models.pipes.articulated`) flapping past its
     flutter boundary, as the cameras would see them: the format of `rigid_rotation`.
 
     The full nonlinear equations are integrated from near the straight state (every joint at
@@ -346,7 +346,7 @@ def flapping_pipe(
     import diffrax
     import jax.numpy as jnp
 
-    from hosejax.models import articulated as ar
+    from hosejax.models.pipes import articulated as ar
 
     length_px = int(length_px)
     if length_px < 2:

@@ -3,7 +3,7 @@ r"""The thesis's §1 schemes exactly as written, and their energy diagnostics.
 * (1.23), the variational integrator of the oscillator: $x_{i+1} = (2 - kh^2/m)\,x_i - x_{i-1}$;
 * (1.20), forward Euler on the oscillator's field (1.18)-(1.19): `explicit_euler(oscillator.field, ...)`;
 * (1.39), the field of the particle on the circle for $L = 0$ (`circle_field`; any $L$:
-  `hosejax.models.circle.field`), with explicit Euler (1.40) and RK4 (1.41)-(1.45) for any field;
+  `hosejax.models.vi.circle.field`), with explicit Euler (1.40) and RK4 (1.41)-(1.45) for any field;
 * (1.71)-(1.72), the polar variational scheme
   $\theta_{i+1} = \theta_i + \arcsin\big(\sin(\theta_i - \theta_{i-1}) - \tfrac{h^2 kL}{m}\sin\theta_i\big)$,
   with a per-step status: the arcsin is undefined when its argument leaves $[-1, 1]$, and it can only
@@ -29,7 +29,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from hosejax.integrate.variational import _blocked_scan
-from hosejax.models import circle, oscillator
+from hosejax.models.vi import circle, oscillator
 
 __all__ = [
     "POLAR_OK",
@@ -222,7 +222,7 @@ def discrete_energy(x_n, x_n1, h, p: oscillator.OscillatorParams):
 
 
 def circle_energy(Y, p: circle.CircleParams):
-    r"""$E = \tfrac m2(Y_3^2 + Y_4^2) + U(Y_1, Y_2)$, see `hosejax.models.circle.energy`."""
+    r"""$E = \tfrac m2(Y_3^2 + Y_4^2) + U(Y_1, Y_2)$, see `hosejax.models.vi.circle.energy`."""
     return circle.energy(Y, p)
 
 

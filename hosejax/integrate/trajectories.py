@@ -26,9 +26,9 @@ import diffrax
 import jax
 import jax.numpy as jnp
 
-from hosejax.analysis.polynomial import REAL
-from hosejax.models import tube3
-from hosejax.params import Tube3Params
+from hosejax.numerics.polynomial import REAL
+from hosejax.models.tube3 import equations as tube3
+from hosejax.models.tube3.params import Tube3Params
 
 __all__ = [
     "OK",

@@ -53,7 +53,7 @@ import jax.numpy as jnp
 from jax import lax
 from jax.flatten_util import ravel_pytree
 
-from hosejax.models import circle, oscillator
+from hosejax.models.vi import circle, oscillator
 
 __all__ = [
     "CONVERGED",

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from hosejax.models.registry import MODELS
-from hosejax.params import ParameterError
+from hosejax.models.tube3.params import ParameterError
 from hosejax.sweep.config import (
     ConfigError,
     _Context,

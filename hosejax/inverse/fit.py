@@ -42,7 +42,7 @@ import yaml
 
 from hosejax.inverse import solve as S
 from hosejax.inverse.config import FitConfig
-from hosejax.params import Tube3Params
+from hosejax.models.tube3.params import Tube3Params
 
 __all__ = ["FitError", "FitResult", "run_fit", "write_fit", "read_fit"]
 
@@ -128,11 +128,11 @@ def _null_vector(phys, x, p):
 def _scan_events(cfg: FitConfig, p: Tube3Params, target):
     lo, hi = target.search
     if cfg.model == "tube3":
-        from hosejax.analysis.events import scan
+        from hosejax.models.tube3.events import scan
 
         return scan(p, target.axis, lo, hi, num=2001)
-    from hosejax.analysis import mpoint_events
-    from hosejax.models.mpoint import MPoint
+    from hosejax.models.mpoint import events as mpoint_events
+    from hosejax.models.mpoint.equations import MPoint
 
     return mpoint_events.scan(
         MPoint(cfg.n_segments, cfg.mu_closure), p, target.axis, lo, hi, num=201, search=cfg.search
@@ -171,14 +171,14 @@ def _start_target(cfg, phys, p, target):
 def _all_equilibria(cfg: FitConfig, p: Tube3Params) -> np.ndarray:
     """Every real equilibrium at p: (k, dof), NaN rows where a branch does not exist."""
     if cfg.model == "tube3":
-        from hosejax.models import tube3
+        from hosejax.models.tube3 import equations as tube3
 
         if "tube3" not in _ANALYZE:
             _ANALYZE["tube3"] = jax.jit(lambda q: tube3.analyze(q).x)
         return np.asarray(_ANALYZE["tube3"](p), np.float64).reshape(-1, 1)
     key = (cfg.n_segments, cfg.mu_closure, cfg.search)
     if key not in _ANALYZE:
-        from hosejax.models import mpoint
+        from hosejax.models.mpoint import equations as mpoint
 
         m = mpoint.MPoint(cfg.n_segments, cfg.mu_closure)
         starts = jnp.asarray(cfg.search.start_points(m.dof))

@@ -25,9 +25,10 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from hosejax.models import linear, tube3
-from hosejax.models import mpoint as mpoint_model
-from hosejax.params import Tube3Params
+from hosejax.models.tube3 import equations as tube3
+from hosejax.numerics import linear
+from hosejax.models.mpoint import equations as mpoint_model
+from hosejax.models.tube3.params import Tube3Params
 
 __all__ = ["Physics", "physics_for", "newton_root", "equilibrium", "fold", "threshold", "at"]
 
@@ -45,7 +46,7 @@ class Physics:
     steady: Callable  # (x, p) -> (d,)
 
     def linearization(self, x, p):
-        """Jacobian of the first-order system at an equilibrium (`hosejax.models.linear`)."""
+        """Jacobian of the first-order system at an equilibrium (`hosejax.numerics.linear`)."""
         M, C, K = linear.residual_matrices(lambda a, b, c: self.residual(a, b, c, p), x, self.dof)
         return linear.first_order(M, C, K)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from hosejax.params import PARAMETER_INFO, THESIS_DEFAULTS, Tube3Params, check_parameter
+from hosejax.models.tube3.params import PARAMETER_INFO, THESIS_DEFAULTS, Tube3Params, check_parameter
 
 __all__ = ["ModelInfo", "MODELS", "get"]
 
@@ -29,8 +29,8 @@ class ModelInfo:
 
 
 def _vi_models() -> dict[str, ModelInfo]:
-    from hosejax.models.circle import CircleParams
-    from hosejax.models.oscillator import OscillatorParams
+    from hosejax.models.vi.circle import CircleParams
+    from hosejax.models.vi.oscillator import OscillatorParams
 
     oscillator = ModelInfo(
         name="oscillator",
@@ -82,7 +82,7 @@ MPOINT = ModelInfo(
 
 
 def _articulated() -> ModelInfo:
-    from hosejax.models.articulated import PipeParams
+    from hosejax.models.pipes.articulated import PipeParams
 
     return ModelInfo(
         name="articulated",

@@ -42,7 +42,9 @@ def _plot_spec(result: Result):
 
 def plot_result(result: Result, outdir: Path) -> list[Path]:
     """Draw the figures that fit `result` into `outdir`; returns the PNG paths written."""
-    from hosejax.plots import lines, refine, slices, surfaces, trajectories, vi
+    from hosejax.models.mpoint import plots as refine
+    from hosejax.models.vi import plots as vi
+    from hosejax.plots import lines, slices, surfaces, trajectories
 
     if not result.complete:
         done, total = result.tasks
@@ -57,7 +59,7 @@ def plot_result(result: Result, outdir: Path) -> list[Path]:
     kind = spec.kind
     name = str(result.attrs.get("name", result.path.stem))
     written: list[Path] = []
-    from hosejax.plots import flutter
+    from hosejax.models.pipes import plots as flutter
 
     if flutter.is_articulated(result):
         out = []

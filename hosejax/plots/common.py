@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hosejax.params import PARAMETER_INFO
+from hosejax.models.tube3.params import PARAMETER_INFO
 
 #: one colour per branch, shared by every figure (branch 0 is x = 0)
 BRANCH_COLORS = (

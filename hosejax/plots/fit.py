@@ -44,8 +44,8 @@ def _measured(record: dict, source: Path):
 
 
 def _tube3_curves(record: dict, column: str, lo: float, hi: float):
-    from hosejax.models import tube3
-    from hosejax.params import Tube3Params
+    from hosejax.models.tube3 import equations as tube3
+    from hosejax.models.tube3.params import Tube3Params
 
     grid = np.linspace(lo, hi, 400)
     base = {**record["fixed"], **record["fitted"]}

@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 
 from hosejax.models.registry import MODELS
-from hosejax.params import PARAMETER_INFO, ParameterError
+from hosejax.models.tube3.params import PARAMETER_INFO, ParameterError
 
 __all__ = [
     "ConfigError",
@@ -290,7 +290,7 @@ class SweepConfig:
     integrate: IntegrateSpec | None = None
     n_segments: int | None = None  # mpoint
     mu_closure: str = "uniform"  # mpoint
-    search: object = None  # mpoint: hosejax.analysis.roots.Search
+    search: object = None  # mpoint: hosejax.numerics.roots.Search
     n_joints: int | None = None  # articulated
     e: float = 0.5  # articulated: the last tube's length in units of l
     flow: FlowSpec | None = None  # articulated: the u range of the critical-flow search
@@ -550,7 +550,7 @@ def _parse_integrate(ctx, data, model: str) -> IntegrateSpec:
 
 
 def _parse_search(ctx, data):
-    from hosejax.analysis.roots import Search
+    from hosejax.numerics.roots import Search
 
     path = ("search",)
     block = _mapping(ctx, path, data or {}, SEARCH_KEYS)

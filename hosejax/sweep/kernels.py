@@ -18,11 +18,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.analysis import events
-from hosejax.analysis.polynomial import cubic_discriminant
-from hosejax.columns import stack_columns
-from hosejax.models import tube3
-from hosejax.params import PARAMETER_INFO, Tube3Params
+from hosejax.models.tube3 import events
+from hosejax.numerics.polynomial import cubic_discriminant
+from hosejax.numerics.columns import stack_columns
+from hosejax.models.tube3 import equations as tube3
+from hosejax.models.tube3.params import PARAMETER_INFO, Tube3Params
 from hosejax.sweep.config import SweepConfig
 
 __all__ = [
@@ -112,11 +112,11 @@ FOLD_DOC = TUBE3.dim_docs["fold"]
 
 def grid_variables(cfg: SweepConfig) -> tuple[Variable, ...]:
     if cfg.model == "articulated":
-        from hosejax.sweep import articulated_kernels
+        from hosejax.models.pipes import kernels as articulated_kernels
 
         return articulated_kernels.variables(cfg)
     if cfg.model == "mpoint":
-        from hosejax.sweep import mpoint_kernels
+        from hosejax.models.mpoint import kernels as mpoint_kernels
 
         if "equilibria" not in cfg.compute:
             return ()
@@ -260,7 +260,7 @@ def trajectory_variables(cfg: SweepConfig) -> tuple[Variable, ...]:
     if cfg.trajectories is None:
         return ()
     if cfg.model == "mpoint":
-        from hosejax.sweep import mpoint_kernels
+        from hosejax.models.mpoint import kernels as mpoint_kernels
 
         return mpoint_kernels.trajectory_variables(cfg)
     return base_trajectory_variables()
@@ -296,7 +296,7 @@ def make_trajectory_kernel(cfg: SweepConfig) -> Callable:
     from hosejax.integrate import trajectories
 
     if cfg.model == "mpoint":
-        from hosejax.sweep import mpoint_kernels
+        from hosejax.models.mpoint import kernels as mpoint_kernels
 
         return mpoint_kernels.make_trajectory_kernel(cfg)
     names = cfg.axis_names
@@ -349,7 +349,7 @@ class Group:
 def groups(cfg: SweepConfig) -> list[Group]:
     """The task groups of a sweep, in the order they run."""
     if cfg.study == "refinement":
-        from hosejax.sweep import mpoint_kernels
+        from hosejax.models.mpoint import kernels as mpoint_kernels
 
         shape = (
             len(cfg.n_segments_list),
@@ -399,7 +399,7 @@ def groups(cfg: SweepConfig) -> list[Group]:
             )
         )
     if cfg.integrate is not None:
-        from hosejax.sweep import vi_kernels
+        from hosejax.models.vi import kernels as vi_kernels
 
         out.append(
             Group(
@@ -442,7 +442,7 @@ def group_kernel(cfg: SweepConfig, group: Group, task: int = 0) -> GroupKernel:
 
     fixed = fixed_params(cfg)
     if group.name == "refine":
-        from hosejax.sweep import mpoint_kernels
+        from hosejax.models.mpoint import kernels as mpoint_kernels
 
         # task k covers all scalings of segment count n_segments_list[k]: rows are scaling indices
         n = cfg.n_segments_list[task]
@@ -454,11 +454,11 @@ def group_kernel(cfg: SweepConfig, group: Group, task: int = 0) -> GroupKernel:
     axes_values = [a.values for a in cfg.axes]
     if group.name == "grid":
         if cfg.model == "mpoint":
-            from hosejax.sweep import mpoint_kernels
+            from hosejax.models.mpoint import kernels as mpoint_kernels
 
             fn = mpoint_kernels.make_grid_kernel(cfg)
         elif cfg.model == "articulated":
-            from hosejax.sweep import articulated_kernels
+            from hosejax.models.pipes import kernels as articulated_kernels
 
             fn = articulated_kernels.make_grid_kernel(cfg)
         else:
@@ -471,7 +471,7 @@ def group_kernel(cfg: SweepConfig, group: Group, task: int = 0) -> GroupKernel:
             make_fold_kernel(cfg), (samples, fixed), lambda a, b: points(others, a, b)
         )
     if group.name == "vi":
-        from hosejax.sweep import vi_kernels
+        from hosejax.models.vi import kernels as vi_kernels
 
         return GroupKernel(
             vi_kernels.make_kernel(cfg), (fixed,), lambda a, b: points(axes_values, a, b)

@@ -164,7 +164,7 @@ def layout(cfg: SweepConfig) -> Layout:
             )
         )
     elif cfg.model == "articulated":
-        from hosejax.sweep import articulated_kernels
+        from hosejax.models.pipes import kernels as articulated_kernels
 
         for dim, n in articulated_kernels.dims(cfg).items():
             doc = articulated_kernels.DIM_DOCS[dim]
@@ -173,7 +173,7 @@ def layout(cfg: SweepConfig) -> Layout:
             times = np.linspace(0.0, cfg.cycle.t1, cfg.cycle.samples)
             statics.append(("lc_t", ("lc_time",), times, {"long_name": "time tau of lc_tip"}))
     elif cfg.model == "mpoint":
-        from hosejax.sweep import mpoint_kernels
+        from hosejax.models.mpoint import kernels as mpoint_kernels
 
         for dim, n in mpoint_kernels.dims(cfg).items():
             if dim == "branch" and not kernels.grid_variables(cfg):

@@ -5,7 +5,7 @@ Per point the matrices M, C(u), K(u) are assembled once: C and K are polynomials
 (Coriolis and centrifugal terms of U = u/β^½), so three autodiff linearizations (u = 0, ±1) give them
 exactly at every u. The growth rate g(u) = max Re λ is sampled on `samples` values of (0, u_max] and
 every sign change (up to `max_crossings`) is refined by 60 bisections, as in
-`hosejax.analysis.flutter` (which the tests compare it with). Groups run on one device (LAPACK
+`hosejax.models.pipes.flutter` (which the tests compare it with). Groups run on one device (LAPACK
 eigenvalues inside loops: see the m-point kernels).
 """
 
@@ -17,8 +17,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.models import articulated as ar
-from hosejax.models import linear
+from hosejax.models.pipes import articulated as ar
+from hosejax.numerics import linear
 from hosejax.sweep.kernels import Variable
 
 DIM_DOCS = {
@@ -169,7 +169,7 @@ def make_grid_kernel(cfg):
                 crossing_count=count,
             )
         if "limit_cycle" in cfg.compute:
-            from hosejax.analysis import limit_cycle as lc
+            from hosejax.models.pipes import limit_cycle as lc
 
             c = cfg.cycle
             ts, tip, ok = lc.solve_tip(m, par, c.t1, c.samples, c.amplitude0, c.rtol)

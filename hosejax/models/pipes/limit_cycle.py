@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.models import articulated as ar
+from hosejax.models.pipes import articulated as ar
 
 __all__ = ["LimitCycle", "solve_tip", "measure", "limit_cycle"]
 

@@ -39,8 +39,8 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from hosejax.models import linear
-from hosejax.params import Tube3Params
+from hosejax.numerics import linear
+from hosejax.models.tube3.params import Tube3Params
 
 __all__ = [
     "MPoint",
@@ -218,7 +218,7 @@ def analyze(model: MPoint, p: Tube3Params, starts, search) -> dict:
     `count` (distinct equilibria found) and `converged` (starts that converged). x = 0 is always
     branch 0. Pure: vmap it over parameter points.
     """
-    from hosejax.analysis.roots import find_roots
+    from hosejax.numerics.roots import find_roots
 
     d = model.dof
     roots = find_roots(lambda x: steady_residual(model, x, p), starts, search, first=jnp.zeros(d))
@@ -255,7 +255,7 @@ def singular_indicator(model: MPoint, x, p: Tube3Params):
 
 def system(model: MPoint, starts, search):
     """The model as a `hosejax.integrate.trajectories.System` (equilibria from the same search)."""
-    from hosejax.analysis.roots import find_roots
+    from hosejax.numerics.roots import find_roots
     from hosejax.integrate.trajectories import System
 
     def equilibria(p):

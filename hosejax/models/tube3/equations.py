@@ -10,7 +10,7 @@ F(x, x', x'') = (A + 1 + \beta Z x)\,x'' + (\beta Z + \tfrac12 A + \tfrac12)\,x'
 $$
 
 with $F_0/F_1 = 1 - \tfrac12\beta Z x^2$ (3.14) and $V_1 = V_0 F_0/F_1 + \beta Z x x'$ (3.39). The groups
-$A, Z, V_0, P, M_0$ are in `hosejax.params`. $F$ is affine in $x''$, with coefficient
+$A, Z, V_0, P, M_0$ are in `hosejax.models.tube3.params`. $F$ is affine in $x''$, with coefficient
 $A + 1 + \beta Z x$; where that vanishes ($x = -(A+1)/(\beta Z)$, about $-69.7$ for (3.49)) the equation
 is singular.
 
@@ -32,10 +32,10 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from hosejax.analysis import polynomial
-from hosejax.analysis.stability import characteristic_coefficient_terms
-from hosejax.columns import stack_columns
-from hosejax.params import M0, V0, A, P, Tube3Params, Z, Z_tilde
+from hosejax.numerics import polynomial
+from hosejax.numerics.stability import characteristic_coefficient_terms
+from hosejax.numerics.columns import stack_columns
+from hosejax.models.tube3.params import M0, V0, A, P, Tube3Params, Z, Z_tilde
 
 __all__ = [
     "N_BRANCHES",

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.analysis.polynomial import quadratic_roots
+from hosejax.numerics.polynomial import quadratic_roots
 
 __all__ = [
     "characteristic_coefficients",

@@ -1,7 +1,7 @@
 """Bifurcation events of the m-point tube along one parameter axis.
 
 The axis is sampled; at every sample all equilibria in the search box are found (multi-start Newton,
-`hosejax.analysis.roots`) with their stability (eigenvalues of the autodiff Jacobian). Equilibria are
+`hosejax.numerics.roots`) with their stability (eigenvalues of the autodiff Jacobian). Equilibria are
 followed from sample to sample by nearest-neighbour matching (x = 0 is always followed as branch 0).
 
 * **fold** (saddle-node): two equilibria that are followed up to a sample and have no partner at the next
@@ -23,10 +23,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.analysis.events import Event, _at
-from hosejax.analysis.roots import Search, newton
-from hosejax.models import mpoint
-from hosejax.params import Tube3Params
+from hosejax.models.tube3.events import Event, _at
+from hosejax.numerics.roots import Search, newton
+from hosejax.models.mpoint import equations as mpoint
+from hosejax.models.tube3.params import Tube3Params
 
 __all__ = ["scan"]
 
@@ -102,7 +102,7 @@ def scan(
     radius: float = 0.5,
 ) -> list[Event]:
     """Folds and stability changes of the m-point tube along `axis` in [start, stop] (see module doc)."""
-    from hosejax.analysis.events import _validate_axis
+    from hosejax.models.tube3.events import _validate_axis
 
     _validate_axis(p, axis, start, stop, num)
     search = search or Search()

@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.params import ParameterError
+from hosejax.models.tube3.params import ParameterError
 
 __all__ = [
     "OscillatorParams",
@@ -61,7 +61,7 @@ def check_positive(cls_name: str, name: str, value, *, strict: bool = True) -> N
 class OscillatorParams(eqx.Module):
     """Mass `m` > 0 and spring constant `k` > 0 of (1.16) (float64 arrays; any shape for a batch).
 
-    Out-of-range or non-finite values raise `hosejax.params.ParameterError` at construction; fields
+    Out-of-range or non-finite values raise `hosejax.models.tube3.params.ParameterError` at construction; fields
     that are JAX tracers are not checked.
     """
 

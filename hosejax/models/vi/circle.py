@@ -39,8 +39,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.models.oscillator import _as_float64, check_positive
-from hosejax.params import ParameterError
+from hosejax.models.vi.oscillator import _as_float64, check_positive
+from hosejax.models.tube3.params import ParameterError
 
 __all__ = [
     "CircleParams",
@@ -60,7 +60,7 @@ __all__ = [
 class CircleParams(eqx.Module):
     """Mass `m` > 0, spring constant `k` >= 0 and centre offset `L` (finite) of the potential.
 
-    Float64 arrays (any shape for a batch); invalid values raise `hosejax.params.ParameterError` at
+    Float64 arrays (any shape for a batch); invalid values raise `hosejax.models.tube3.params.ParameterError` at
     construction; fields that are JAX tracers are not checked.
     """
 

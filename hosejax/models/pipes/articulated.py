@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.models import linear
+from hosejax.numerics import linear
 
 __all__ = [
     "Articulated",

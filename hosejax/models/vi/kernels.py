@@ -34,7 +34,7 @@ import numpy as np
 
 from hosejax.integrate import schemes as sch
 from hosejax.integrate import variational as vi
-from hosejax.models import circle, oscillator
+from hosejax.models.vi import circle, oscillator
 from hosejax.sweep.config import SweepConfig
 
 OK, FAILED_STEP, NON_FINITE, FOLDED = 0, 1, 2, 3

@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.models import mpoint
+from hosejax.models.mpoint import equations as mpoint
 from hosejax.sweep.config import SweepConfig
 
 
@@ -80,7 +80,7 @@ def make_grid_kernel(cfg: SweepConfig):
         if with_stability:
             a = mpoint.analyze(model, p, starts, search)
         else:
-            from hosejax.analysis.roots import find_roots
+            from hosejax.numerics.roots import find_roots
 
             r = find_roots(
                 lambda x: mpoint.steady_residual(model, x, p),
@@ -175,7 +175,7 @@ def refinement_variables(cfg: SweepConfig):
 
 def make_refinement_kernel(cfg: SweepConfig, n_segments: int):
     """Kernel for one segment count: inputs (B, 1) = the scaling index (0 fixed h, 1 fixed length)."""
-    from hosejax.analysis.roots import Search
+    from hosejax.numerics.roots import Search
 
     model = mpoint.MPoint(n_segments, cfg.mu_closure)
     (axis,) = cfg.axis_names

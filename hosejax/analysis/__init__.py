@@ -1,1 +1,0 @@
-"""Analysis kernels: closed-form roots, autodiff linear stability, bifurcation events."""

@@ -24,7 +24,7 @@ import numpy as np
 
 from hosejax.sweep import kernels, runner
 from hosejax.sweep.config import parse_config
-from hosejax.sweep.grid import points as grid_points
+from hosejax.grid import points as grid_points
 
 H, T, MU0, RHO, F1, ALPHA, BETA = 0.1, 1.0, 1.0, 11.0, 2.0, 1.0, 3.0
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from hosejax.models.tube3.params import PARAMETER_INFO, PARAMETER_NAMES, THESIS_DEFAULTS, ParameterError
-from hosejax.plots.common import PlotError
+from hosejax.drawing import PlotError
 from hosejax.sweep.config import ConfigError
 from hosejax.sweep.distributed import DistributedError
 from hosejax.sweep.runner import SweepError, SweepIncomplete, SweepInterrupted

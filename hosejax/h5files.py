@@ -18,8 +18,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from hosejax.errors import UserError
 
-class OutputError(ValueError):
+
+class OutputError(UserError, ValueError):
     """The output cannot be written as asked (exists without --force, folder missing, ...)."""
 
 

@@ -15,11 +15,12 @@ import yaml
 from hosejax.models.tube3.events import scan
 from hosejax.cli import main
 from hosejax.inverse import solve as S
+from hosejax.models import MODELS
 from hosejax.models.tube3 import equations as tube3
 from hosejax.models.tube3.params import Tube3Params
 
 P = Tube3Params(rho=11.0, xi=1.0)
-TUBE3 = S.physics_for("tube3")
+TUBE3 = S.Physics.of(MODELS["tube3"].residual({}))
 FD_STEP = 1e-5
 
 
@@ -85,7 +86,7 @@ def test_mpoint_fold_and_hopf_derivatives_equal_finite_differences():
     from hosejax.numerics.roots import Search
     from hosejax.models.mpoint.equations import MPoint
 
-    phys = S.physics_for("mpoint", 3)
+    phys = S.Physics.of(MODELS["mpoint"].residual({"n_segments": 3, "mu_closure": "uniform"}))
     events = mpoint_events.scan(MPoint(3), P, "u0", 0.05, 0.5, num=91, search=Search(starts=64))
     fold = next(e for e in events if e.type == "fold" and e.bracket is None)
     hopf = next(e for e in events if e.kind == "hopf" and e.bracket is None)
@@ -246,7 +247,7 @@ def test_mpoint_fold_target(tmp_path):
     assert abs(record["targets"][0]["achieved"] - 0.35) <= 1e-8
     # the fold is a double root of the m-point statics there: the Jacobian is singular
     p = Tube3Params(u0=0.35, xi=record["fitted"]["xi"])
-    phys = S.physics_for("mpoint", 3)
+    phys = S.Physics.of(MODELS["mpoint"].residual({"n_segments": 3, "mu_closure": "uniform"}))
     x = jnp.asarray(record["targets"][0]["x"])
     assert np.max(np.abs(phys.steady(x, p))) < 1e-9
     sv = np.linalg.svd(np.asarray(jax.jacfwd(lambda y: phys.steady(y, p))(x)), compute_uv=False)

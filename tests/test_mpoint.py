@@ -1,6 +1,7 @@
 """The m-point tube (§4): against the 3-point tube at n = 2, against an independent symbolic derivation of
 (4.9) at n = 3, 4, and its equilibria against the exact structure of its static equations."""
 
+from hosejax.models.tube3 import trajectories as tube3_trajectories
 import dataclasses
 import functools
 import json
@@ -290,7 +291,7 @@ def test_two_segment_trajectories_are_the_tube3_trajectories():
         a = jax.jit(lambda x0, v0: trajectories.solve_system(system, x0, v0, p, settings))(
             jnp.array([x0]), jnp.array([v0])
         )
-        b = jax.jit(lambda x0, v0: trajectories.solve(x0, v0, p, settings))(x0, v0)
+        b = jax.jit(lambda x0, v0: tube3_trajectories.solve(x0, v0, p, settings))(x0, v0)
         assert int(a["status"]) == int(b["status"]) == 0
         np.testing.assert_allclose(
             np.asarray(a["x"])[:, 0], np.asarray(b["x"]), rtol=1e-7, atol=1e-8

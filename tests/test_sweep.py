@@ -20,7 +20,7 @@ from hosejax.cli import main
 from hosejax.models.tube3 import equations as tube3
 from hosejax.models.tube3.params import Tube3Params
 from hosejax.sweep.config import load_config
-from hosejax.sweep.grid import flat_range_slabs
+from hosejax.grid import flat_range_slabs
 from hosejax.sweep.runner import SweepError, run_sweep
 from hosejax.sweep.store import open_result
 

@@ -1,5 +1,6 @@
 """Trajectory ensembles of (3.38): against scipy's DOP853, status codes, settled branches, HDF5, resume."""
 
+from hosejax.models.tube3 import trajectories as tube3_trajectories
 import h5py
 import jax
 import jax.numpy as jnp
@@ -41,7 +42,7 @@ CASES = [
 def test_trajectories_match_scipy_dop853(pv, x0, v0):
     ts = np.linspace(0.0, 2.0, 41)
     settings = tr.Settings(0.0, 2.0, tuple(ts), rtol=1e-11, atol=1e-11, max_steps=200_000)
-    out = jax.jit(lambda: tr.solve(x0, v0, Tube3Params(**pv), settings))()
+    out = jax.jit(lambda: tube3_trajectories.solve(x0, v0, Tube3Params(**pv), settings))()
     assert int(out["status"]) == tr.OK
     sol = solve_ivp(
         _scipy_field(pv), (0.0, 2.0), [x0, v0], method="DOP853", rtol=1e-10, atol=1e-12, t_eval=ts
@@ -61,7 +62,7 @@ def test_settled_branches_are_stable_equilibria():
     rng = np.random.default_rng(5)
     x0 = rng.uniform(-6.0, 12.0, 64)
     v0 = rng.uniform(-8.0, 8.0, 64)
-    out = jax.jit(jax.vmap(lambda a, b: tr.solve(a, b, p, settings)))(x0, v0)
+    out = jax.jit(jax.vmap(lambda a, b: tube3_trajectories.solve(a, b, p, settings)))(x0, v0)
     an = tube3.analyze(p)
     settled = np.asarray(out["settled_branch"])
     status = np.asarray(out["status"])
@@ -80,7 +81,7 @@ def test_status_codes_singular_diverged_and_step_limit():
 
     def run(v0, **kw):
         settings = tr.Settings(0.0, 2.0, ts, **kw)
-        return jax.tree.map(np.asarray, jax.jit(lambda: tr.solve(0.0, v0, p, settings))())
+        return jax.tree.map(np.asarray, jax.jit(lambda: tube3_trajectories.solve(0.0, v0, p, settings))())
 
     # x'0 = -25 runs past the saddle at -8.09 into the singular point x_s = -(A+1)/(beta Z) = -69.7:
     # caught by the velocity bound on the way in, or (with no such bound) by A + 1 + beta Z x -> 0
@@ -140,7 +141,7 @@ def test_hdf5_layout_and_values_match_direct_calls(tmp_path):
         x0 = jnp.array([ds["x0"].values[i] for _, i in picks])
         v0 = jnp.array([ds["xdot0"].values[i] for _, i in picks])
         direct = jax.jit(
-            jax.vmap(lambda a, b, c: tr.solve(b, c, Tube3Params(u0=0.5, xi=a), settings))
+            jax.vmap(lambda a, b, c: tube3_trajectories.solve(b, c, Tube3Params(u0=0.5, xi=a), settings))
         )(xi, x0, v0)
         for n, (j, i) in enumerate(picks):
             np.testing.assert_allclose(
@@ -223,14 +224,14 @@ def test_fixed_step_solver_converges_at_its_order(tmp_path):
     assert run_sweep(parse_config(text)).status == "complete"
     p = Tube3Params()
     exact = jax.jit(
-        lambda: tr.solve(0.0, 3.0, p, tr.Settings(0.0, 1.0, (1.0,), rtol=1e-12, atol=1e-12))
+        lambda: tube3_trajectories.solve(0.0, 3.0, p, tr.Settings(0.0, 1.0, (1.0,), rtol=1e-12, atol=1e-12))
     )()
     errors = []
     for dt in (2e-3, 1e-3):
         settings = tr.Settings(
             0.0, 1.0, (1.0,), solver="Euler", dt0=dt, adaptive=False, max_steps=10_000
         )
-        out = jax.jit(lambda s=settings: tr.solve(0.0, 3.0, p, s))()
+        out = jax.jit(lambda s=settings: tube3_trajectories.solve(0.0, 3.0, p, s))()
         errors.append(abs(float(out["x"][-1]) - float(exact["x"][-1])))
     slope = np.log(errors[0] / errors[1]) / np.log(2.0)
     assert 0.9 < slope < 1.1

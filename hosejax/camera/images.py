@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hosejax.errors import UserError
+
 __all__ = [
     "CameraError",
     "IMAGE_SUFFIXES",
@@ -37,7 +39,7 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff")
 LUMA_WEIGHTS = (0.299, 0.587, 0.114)
 
 
-class CameraError(ValueError):
+class CameraError(UserError, ValueError):
     """Bad input to the camera pipeline: the message names the file or folder and says how to fix it."""
 
 

@@ -26,9 +26,6 @@ import diffrax
 import jax
 import jax.numpy as jnp
 
-from hosejax.numerics.polynomial import REAL
-from hosejax.models.tube3 import equations as tube3
-from hosejax.models.tube3.params import Tube3Params
 
 __all__ = [
     "OK",
@@ -38,7 +35,10 @@ __all__ = [
     "FAILED",
     "STATUS_NAMES",
     "Settings",
-    "solve",
+    "solve_system",
+    "System",
+    "SOLVERS",
+    "ADAPTIVE_SOLVERS",
 ]
 
 OK, DIVERGED, SINGULAR, STEP_LIMIT, FAILED = 0, 1, 2, 3, 4
@@ -49,6 +49,25 @@ STATUS_NAMES = {
     STEP_LIMIT: "step limit",
     FAILED: "failed",
 }
+
+
+#: diffrax solvers a trajectories block may name (explicit and implicit ODE solvers)
+SOLVERS = (
+    "Tsit5",
+    "Dopri5",
+    "Dopri8",
+    "Bosh3",
+    "Heun",
+    "Midpoint",
+    "Ralston",
+    "Euler",
+    "ImplicitEuler",
+    "Kvaerno3",
+    "Kvaerno4",
+    "Kvaerno5",
+)
+#: the ones with an error estimate (adaptive steps)
+ADAPTIVE_SOLVERS = tuple(s for s in SOLVERS if s not in ("Euler", "ImplicitEuler"))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,8 +90,6 @@ class Settings:
 
     @classmethod
     def from_spec(cls, spec) -> Settings:
-        from hosejax.sweep.config import ADAPTIVE_SOLVERS
-
         return cls(
             t0=spec.t0,
             t1=spec.t1,
@@ -103,21 +120,6 @@ class System:
     field: Callable
     singular: Callable
     equilibria: Callable
-
-
-def _tube3_equilibria(p):
-    xs, _, kinds = tube3.equilibria_unstacked(p)
-    return jnp.stack([jnp.where(k == REAL, x, jnp.nan) for x, k in zip(xs, kinds, strict=True)])[
-        :, None
-    ]
-
-
-TUBE3 = System(
-    dof=1,
-    field=tube3.vector_field,
-    singular=lambda x, p: tube3.xpp_coefficient(x[0], p) / tube3.xpp_coefficient(0.0, p),
-    equilibria=_tube3_equilibria,
-)
 
 
 def solve_system(system: System, x0, xdot0, p, settings: Settings) -> dict:
@@ -195,10 +197,3 @@ def solve_system(system: System, x0, xdot0, p, settings: Settings) -> dict:
         "settled_branch": settled,
         "t_end": jnp.where(jnp.isfinite(t_end), t_end, jnp.nan),
     }
-
-
-def solve(x0, xdot0, p: Tube3Params, settings: Settings) -> dict:
-    """One trajectory of (3.38) from $(x_0, x'_0)$; returns x and x' at the saved times, `status`
-    (int8, see the module doc), `settled_branch` (int8, -1 if none) and `t_end`. Pure: vmap it."""
-    out = solve_system(TUBE3, x0, xdot0, p, settings)
-    return {**out, "x": out["x"][:, 0], "xdot": out["xdot"][:, 0]}

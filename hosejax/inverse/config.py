@@ -9,22 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from hosejax.models.registry import MODELS
-from hosejax.models.tube3.params import ParameterError
-from hosejax.sweep.config import (
-    ConfigError,
-    _Context,
-    _got,
-    _mapping,
-    _number,
-    _parse_search,
-    _positive,
-    _string,
-    _whole,
-    load_yaml,
-    parse_params,
-    read_config_text,
-)
+from hosejax.errors import ConfigError, ParameterError
+from hosejax.models import MODELS
+from hosejax.settings import Reader, load_yaml, read_config_text, read_settings
+from hosejax.settings import got as _got
+from hosejax.sweep.config import parse_params
 
 __all__ = ["FitConfig", "Free", "Target", "DataSpec", "OptimizerSpec", "load_fit", "parse_fit"]
 
@@ -32,8 +21,6 @@ TOP_KEYS = (
     "name",
     "description",
     "model",
-    "n_segments",
-    "mu_closure",
     "params",
     "free",
     "target_fold",
@@ -41,7 +28,6 @@ TOP_KEYS = (
     "data",
     "optimizer",
     "polish",
-    "search",
     "output",
 )
 OPTIMIZERS = ("adam", "adamw", "sgd", "rmsprop", "adabelief", "lbfgs")
@@ -97,29 +83,31 @@ class FitConfig:
     name: str
     description: str
     model: str
-    n_segments: int
-    mu_closure: str
     params: dict[str, float]  # the fixed values, thesis defaults for the rest
     free: tuple[Free, ...]
     targets: tuple[Target, ...]
     data: DataSpec | None
     optimizer: OptimizerSpec
     polish: bool
-    search: object  # roots.Search, for the m-point tube
     output: Path
+    #: the model's own settings (`Model.fit_settings`), also readable as attributes
+    settings: dict = dataclasses.field(default_factory=dict)
+    dof: int = 1
     source: str = ""
     path: Path | None = None
 
-    @property
-    def dof(self) -> int:
-        return 1 if self.model == "tube3" else self.n_segments - 1
+    def __getattr__(self, name: str):
+        settings = self.__dict__.get("settings", {})
+        if name in settings:
+            return settings[name]
+        raise AttributeError(f"FitConfig has no attribute or setting {name!r}")
 
     def position_columns(self) -> tuple[str, ...]:
         return ("x",) if self.dof == 1 else tuple(f"x{i + 1}" for i in range(self.dof))
 
 
 def _free(ctx, info, data) -> tuple[Free, ...]:
-    block = _mapping(ctx, ("free",), data)
+    block = ctx.mapping(("free",), data)
     if not block:
         raise ctx.error(("free",), "name at least one parameter to fit")
     out = []
@@ -129,12 +117,12 @@ def _free(ctx, info, data) -> tuple[Free, ...]:
             raise ctx.error(
                 path, f"not a parameter of {info.name}; the parameters are: {', '.join(info.names)}"
             )
-        spec = _mapping(ctx, path, spec, ("init", "min", "max"))
+        spec = ctx.mapping(path, spec, ("init", "min", "max"))
         if "init" not in spec:
             raise ctx.error(path, "missing required key 'init' (the starting value)")
-        init = _number(ctx, (*path, "init"), spec["init"])
-        lo = _number(ctx, (*path, "min"), spec["min"]) if "min" in spec else None
-        hi = _number(ctx, (*path, "max"), spec["max"]) if "max" in spec else None
+        init = ctx.number((*path, "init"), spec["init"])
+        lo = ctx.number((*path, "min"), spec["min"]) if "min" in spec else None
+        hi = ctx.number((*path, "max"), spec["max"]) if "max" in spec else None
         for key, v in (("init", init), ("min", lo), ("max", hi)):
             if v is None:
                 continue
@@ -169,11 +157,11 @@ def _targets(ctx, info, data, free_names) -> tuple[Target, ...]:
             allowed = ("axis", "value", "range", "tol") + (
                 ("equilibrium",) if kind == "stability" else ()
             )
-            spec = _mapping(ctx, path, spec, allowed)
+            spec = ctx.mapping(path, spec, allowed)
             for need in ("axis", "value"):
                 if need not in spec:
                     raise ctx.error(path, f"missing required key {need!r}")
-            axis = _string(ctx, (*path, "axis"), spec["axis"])
+            axis = ctx.string((*path, "axis"), spec["axis"])
             if axis not in info.parameters:
                 raise ctx.error(
                     (*path, "axis"),
@@ -183,7 +171,7 @@ def _targets(ctx, info, data, free_names) -> tuple[Target, ...]:
                 raise ctx.error(
                     (*path, "axis"), f"{axis} is also a free parameter; it cannot be both"
                 )
-            value = _number(ctx, (*path, "value"), spec["value"])
+            value = ctx.number((*path, "value"), spec["value"])
             try:
                 info.check(axis, value)
             except ParameterError as err:
@@ -192,7 +180,7 @@ def _targets(ctx, info, data, free_names) -> tuple[Target, ...]:
                 rng = spec["range"]
                 if not isinstance(rng, list) or len(rng) != 2:
                     raise ctx.error((*path, "range"), f"expected [low, high], {_got(rng)}")
-                lo, hi = (_number(ctx, (*path, "range", j), v) for j, v in enumerate(rng))
+                lo, hi = (ctx.number((*path, "range", j), v) for j, v in enumerate(rng))
             elif value > 0:
                 lo, hi = value / 4, value * 4
             else:
@@ -205,7 +193,7 @@ def _targets(ctx, info, data, free_names) -> tuple[Target, ...]:
                     (*path, "equilibrium"),
                     f"expected 'zero' (the straight tube x = 0) or 'other', {_got(equilibrium)}",
                 )
-            tol = _positive(ctx, (*path, "tol"), spec.get("tol", 1e-10 * max(1.0, abs(value))))
+            tol = ctx.positive( (*path, "tol"), spec.get("tol", 1e-10 * max(1.0, abs(value))))
             out.append(Target(kind, axis, value, (lo, hi), equilibrium, tol))
     return tuple(out)
 
@@ -276,27 +264,27 @@ def _read_data(ctx, path_text, base: Path, info, dof, free_names) -> DataSpec:
 
 
 def parse_fit(text: str, source: str = "<fit config>", path: Path | None = None) -> FitConfig:
-    ctx = _Context(source, text)
+    ctx = Reader(source, text)
     data = load_yaml(text, source)
     if data is None:
         raise ConfigError(
             f"{source}: the file is empty; a fit needs model, free and a target or data"
         )
-    data = _mapping(ctx, (), data, TOP_KEYS)
-    model = _string(ctx, ("model",), data.get("model", "tube3"))
-    if model not in ("tube3", "mpoint"):
-        raise ctx.error(("model",), f"fits are for tube3 and mpoint, {_got(model)}")
+    data = ctx.mapping((), data)
+    fittable = [m for m in MODELS.values() if m.offers("residual")]
+    model = ctx.string(("model",), data.get("model", fittable[0].name))
+    if model not in [m.name for m in fittable]:
+        names = " and ".join(m.name for m in fittable)
+        raise ctx.error(("model",), f"fits are for {names}, {_got(model)}")
     info = MODELS[model]
-    n_segments, mu_closure = 3, "uniform"
-    if model == "mpoint":
-        n_segments = _whole(ctx, ("n_segments",), data.get("n_segments", 3), 2)
-        mu_closure = data.get("mu_closure", "uniform")
-        if mu_closure not in ("uniform", "momentum"):
-            raise ctx.error(
-                ("mu_closure",), f"expected 'uniform' or 'momentum', {_got(mu_closure)}"
-            )
-    elif "n_segments" in data or "mu_closure" in data:
-        raise ctx.error(("n_segments",), "only for model: mpoint")
+    own = info.fit_settings
+    for key in data:
+        owners = [m.name for m in fittable if m is not info and any(s.key == key for s in m.fit_settings)]
+        if key not in TOP_KEYS and owners and not any(s.key == key for s in own):
+            raise ctx.error((key,), f"only for model: {' and '.join(owners)}")
+    data = ctx.mapping((), data, (*TOP_KEYS, *(s.key for s in own)))
+    settings = read_settings(ctx, data, own, ())
+    settings = info.check_fit(settings)
     params = {**info.defaults, **parse_params(ctx, data, info)}
     if "free" not in data:
         raise ctx.error((), "missing required key 'free' (the parameters to fit)")
@@ -304,10 +292,10 @@ def parse_fit(text: str, source: str = "<fit config>", path: Path | None = None)
     names = {f.name for f in free}
     targets = _targets(ctx, info, data, names)
     base = path.parent if path is not None else Path(".")
-    dof = 1 if model == "tube3" else n_segments - 1
+    dof = info.residual(settings).dof
     spec = None
     if "data" in data:
-        spec = _read_data(ctx, _string(ctx, ("data",), data["data"]), base, info, dof, names)
+        spec = _read_data(ctx, ctx.string(("data",), data["data"]), base, info, dof, names)
         if spec.positions.size < len(free):
             raise ctx.error(
                 ("data",),
@@ -319,8 +307,8 @@ def parse_fit(text: str, source: str = "<fit config>", path: Path | None = None)
         )
     if targets and spec is not None:
         raise ctx.error(("data",), "give either targets or data, not both")
-    opt = _mapping(
-        ctx, ("optimizer",), data.get("optimizer") or {}, ("name", "learning_rate", "steps", "tol")
+    opt = ctx.mapping(
+        ("optimizer",), data.get("optimizer") or {}, ("name", "learning_rate", "steps", "tol")
     )
     opt_name = opt.get("name", "adam")
     if opt_name not in OPTIMIZERS:
@@ -329,21 +317,20 @@ def parse_fit(text: str, source: str = "<fit config>", path: Path | None = None)
         )
     optimizer = OptimizerSpec(
         opt_name,
-        _positive(
-            ctx,
+        ctx.positive(
             ("optimizer", "learning_rate"),
             opt.get("learning_rate", 0.05 if opt_name != "lbfgs" else 1.0),
         ),
-        _whole(ctx, ("optimizer", "steps"), opt.get("steps", 500), 0),
-        _positive(ctx, ("optimizer", "tol"), opt.get("tol", 1e-12)),
+        ctx.whole(("optimizer", "steps"), opt.get("steps", 500), 0),
+        ctx.positive( ("optimizer", "tol"), opt.get("tol", 1e-12)),
     )
     polish = data.get("polish", True)
     if not isinstance(polish, bool):
         raise ctx.error(("polish",), f"expected true or false, {_got(polish)}")
     default_name = Path(source).stem if path is not None else "fit"
-    name = _string(ctx, ("name",), data["name"]) if "name" in data else default_name
+    name = ctx.string(("name",), data["name"]) if "name" in data else default_name
     output = (
-        Path(_string(ctx, ("output",), data["output"]))
+        Path(ctx.string(("output",), data["output"]))
         if "output" in data
         else Path("sweeps") / f"{name}.yaml"
     )
@@ -353,16 +340,15 @@ def parse_fit(text: str, source: str = "<fit config>", path: Path | None = None)
         name=name,
         description=str(data.get("description", "")),
         model=model,
-        n_segments=n_segments,
-        mu_closure=mu_closure,
         params=params,
         free=free,
         targets=targets,
         data=spec,
         optimizer=optimizer,
         polish=polish,
-        search=_parse_search(ctx, data.get("search")),
         output=output,
+        settings=settings,
+        dof=dof,
         source=text,
         path=path,
     )

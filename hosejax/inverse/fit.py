@@ -40,16 +40,17 @@ import numpy as np
 import optax
 import yaml
 
+from hosejax.errors import UserError
 from hosejax.inverse import solve as S
 from hosejax.inverse.config import FitConfig
-from hosejax.models.tube3.params import Tube3Params
+from hosejax.models import MODELS
 
 __all__ = ["FitError", "FitResult", "run_fit", "write_fit", "read_fit"]
 
 STATUSES = ("converged", "infeasible", "not_converged", "failed")
 
 
-class FitError(ValueError):
+class FitError(UserError, ValueError):
     """The fit cannot start: no event where the config says, or an output that exists."""
 
 
@@ -110,11 +111,11 @@ def _at_bound(phi, f) -> float | None:
 # ---- starting points --------------------------------------------------------------------------------
 
 
-def _base_params(cfg: FitConfig) -> Tube3Params:
-    return Tube3Params(**cfg.params)
+def _base_params(cfg: FitConfig) :
+    return MODELS[cfg.model].Params(**cfg.params)
 
 
-def _with_free(p: Tube3Params, cfg: FitConfig, phi) -> Tube3Params:
+def _with_free(p, cfg: FitConfig, phi) :
     return S.at(p, **{f.name: phi[i] for i, f in enumerate(cfg.free)})
 
 
@@ -125,18 +126,9 @@ def _null_vector(phys, x, p):
     return v / v[np.argmax(np.abs(v))]
 
 
-def _scan_events(cfg: FitConfig, p: Tube3Params, target):
+def _scan_events(cfg: FitConfig, p, target):
     lo, hi = target.search
-    if cfg.model == "tube3":
-        from hosejax.models.tube3.events import scan
-
-        return scan(p, target.axis, lo, hi, num=2001)
-    from hosejax.models.mpoint import events as mpoint_events
-    from hosejax.models.mpoint.equations import MPoint
-
-    return mpoint_events.scan(
-        MPoint(cfg.n_segments, cfg.mu_closure), p, target.axis, lo, hi, num=201, search=cfg.search
-    )
+    return MODELS[cfg.model].event_scan(p, target.axis, lo, hi, cfg)
 
 
 def _start_target(cfg, phys, p, target):
@@ -168,37 +160,21 @@ def _start_target(cfg, phys, p, target):
     return {"x": x, "a": np.float64(e.value)}
 
 
-def _all_equilibria(cfg: FitConfig, p: Tube3Params) -> np.ndarray:
+def _all_equilibria(cfg: FitConfig, p) -> np.ndarray:
     """Every real equilibrium at p: (k, dof), NaN rows where a branch does not exist."""
-    if cfg.model == "tube3":
-        from hosejax.models.tube3 import equations as tube3
-
-        if "tube3" not in _ANALYZE:
-            _ANALYZE["tube3"] = jax.jit(lambda q: tube3.analyze(q).x)
-        return np.asarray(_ANALYZE["tube3"](p), np.float64).reshape(-1, 1)
-    key = (cfg.n_segments, cfg.mu_closure, cfg.search)
-    if key not in _ANALYZE:
-        from hosejax.models.mpoint import equations as mpoint
-
-        m = mpoint.MPoint(cfg.n_segments, cfg.mu_closure)
-        starts = jnp.asarray(cfg.search.start_points(m.dof))
-        _ANALYZE[key] = jax.jit(lambda q: mpoint.analyze(m, q, starts, cfg.search)["x"])
-    return np.asarray(_ANALYZE[key](p), np.float64)
+    return MODELS[cfg.model].equilibria(p, cfg)
 
 
-_ANALYZE: dict = {}  # one compiled equilibrium search per model (structure)
-
-
-def _row_params(p: Tube3Params, cfg: FitConfig, row) -> Tube3Params:
+def _row_params(p, cfg: FitConfig, row) :
     return S.at(p, **{c: row[j] for j, c in enumerate(cfg.data.columns)})
 
 
-def _assign(cfg: FitConfig, p: Tube3Params):
+def _assign(cfg: FitConfig, p):
     """Each measured row's nearest model equilibrium at p: (positions (rows, d), branch index (rows,))."""
     data = cfg.data
     xs, branches = [], []
     for row, meas in zip(data.params, data.positions, strict=True):
-        q = Tube3Params(**{**p.to_dict(), **dict(zip(data.columns, row, strict=True))})
+        q = MODELS[cfg.model].Params(**{**p.to_dict(), **dict(zip(data.columns, row, strict=True))})
         eq = _all_equilibria(cfg, q)
         dist = np.where(np.isfinite(eq[:, 0]), np.linalg.norm(eq - meas, axis=1), np.inf)
         if not np.isfinite(dist).any():
@@ -212,7 +188,7 @@ def _assign(cfg: FitConfig, p: Tube3Params):
 # ---- the residual vector ------------------------------------------------------------------------------
 
 
-def _residual_fn(cfg: FitConfig, phys, base: Tube3Params):
+def _residual_fn(cfg: FitConfig, phys, base):
     """r(φ, warm) -> (r, new warm, every solve converged); φ physical."""
     targets = cfg.targets
     data = cfg.data
@@ -278,13 +254,13 @@ def run_fit(cfg: FitConfig, progress: bool = False, log=None) -> FitResult:
     """Run the fit the config describes (module docstring) and return what happened."""
     log = log or (lambda msg: print(msg, file=sys.stderr))
     t0 = time.perf_counter()
-    phys = S.physics_for(cfg.model, cfg.n_segments, cfg.mu_closure)
+    phys = S.Physics.of(MODELS[cfg.model].residual(cfg))
     base = _base_params(cfg)
     free = cfg.free
     names = [f.name for f in free]
     phi0 = np.array([f.init for f in free])
     p0 = _with_free(base, cfg, jnp.asarray(phi0))
-    p0 = Tube3Params(**{k: float(v) for k, v in p0.to_dict().items()})
+    p0 = MODELS[cfg.model].Params(**{k: float(v) for k, v in p0.to_dict().items()})
     warm = {"targets": [_start_target(cfg, phys, p0, t) for t in cfg.targets]}
     branches = None
     if cfg.data is not None:
@@ -366,7 +342,7 @@ def run_fit(cfg: FitConfig, progress: bool = False, log=None) -> FitResult:
         )
     if cfg.data is not None:
         xs = np.asarray(warm["data"])
-        nearest_now = _assign(cfg, Tube3Params(**{**base.to_dict(), **fitted}))[0]
+        nearest_now = _assign(cfg, MODELS[cfg.model].Params(**{**base.to_dict(), **fitted}))[0]
         still = np.all(np.isclose(nearest_now, xs, rtol=1e-8, atol=1e-10), axis=1)
         m, n = r.size, len(free)
         J = np.asarray(
@@ -508,11 +484,7 @@ def write_fit(cfg: FitConfig, result: FitResult, out: Path) -> Path:
         "hosejax_kind": "fit",
         "name": cfg.name,
         "model": cfg.model,
-        **(
-            {"n_segments": cfg.n_segments, "mu_closure": cfg.mu_closure}
-            if cfg.model == "mpoint"
-            else {}
-        ),
+        **MODELS[cfg.model].describe_options(cfg),
         "status": result.status,
         "message": result.message,
         "fitted": result.fitted,

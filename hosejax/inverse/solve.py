@@ -25,12 +25,9 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from hosejax.models.tube3 import equations as tube3
 from hosejax.numerics import linear
-from hosejax.models.mpoint import equations as mpoint_model
-from hosejax.models.tube3.params import Tube3Params
 
-__all__ = ["Physics", "physics_for", "newton_root", "equilibrium", "fold", "threshold", "at"]
+__all__ = ["Physics", "newton_root", "equilibrium", "fold", "threshold", "at"]
 
 NEWTON_ITERATIONS = 40
 FTOL = 1e-12
@@ -50,30 +47,16 @@ class Physics:
         M, C, K = linear.residual_matrices(lambda a, b, c: self.residual(a, b, c, p), x, self.dof)
         return linear.first_order(M, C, K)
 
+    @classmethod
+    def of(cls, residual) -> Physics:
+        """The physics of a model's declared residual (`hosejax.model.Residual`)."""
+        return cls(residual.name, residual.dof, residual.full, residual.steady)
+
     def leading_eigenvalue(self, x, p):
         return linear.leading(jnp.linalg.eigvals(self.linearization(x, p)))
 
 
-def physics_for(model: str, n_segments: int = 3, mu_closure: str = "uniform") -> Physics:
-    if model == "tube3":
-        return Physics(
-            "tube3",
-            1,
-            lambda x, xp, xpp, p: jnp.atleast_1d(tube3.residual(x[0], xp[0], xpp[0], p)),
-            lambda x, p: jnp.atleast_1d(tube3.steady_state_residual(x[0], p)),
-        )
-    if model == "mpoint":
-        m = mpoint_model.MPoint(n_segments, mu_closure)
-        return Physics(
-            f"mpoint(n={n_segments}, {mu_closure})",
-            m.dof,
-            lambda x, xp, xpp, p: mpoint_model.residual(m, x, xp, xpp, p),
-            lambda x, p: mpoint_model.steady_residual(m, x, p),
-        )
-    raise ValueError(f"no inverse problems for model {model!r}; use tube3 or mpoint")
-
-
-def at(p: Tube3Params, **values) -> Tube3Params:
+def at(p, **values) :
     """p with some fields replaced by (possibly traced) values; no validation inside jit."""
     return dataclasses.replace(p, **values)
 
@@ -108,12 +91,12 @@ def newton_root(F: Callable, z0):
     return z, converged
 
 
-def equilibrium(phys: Physics, p: Tube3Params, x0):
+def equilibrium(phys: Physics, p, x0):
     """The equilibrium x*(p) near x0, and whether Newton converged."""
     return newton_root(lambda x: phys.steady(x, p), jnp.asarray(x0, jnp.float64))
 
 
-def fold(phys: Physics, p: Tube3Params, axis: str, x0, v0, a0):
+def fold(phys: Physics, p, axis: str, x0, v0, a0):
     """The fold along `axis` near (x0, a0), v0 the null vector of ∂ₓR there.
 
     Returns (a*, x*, v*, converged); a* is differentiable in p (not in the starting guesses)."""
@@ -133,7 +116,7 @@ def fold(phys: Physics, p: Tube3Params, axis: str, x0, v0, a0):
     return z[2 * d], z[:d], z[d : 2 * d], ok
 
 
-def threshold(phys: Physics, p: Tube3Params, axis: str, x0, a0, trivial: bool = False):
+def threshold(phys: Physics, p, axis: str, x0, a0, trivial: bool = False):
     """Where the equilibrium followed from x0 changes stability along `axis` (Re λ₁ = 0), near a0.
 
     With `trivial`, the equilibrium is x = 0 for every parameter (the straight tube: R(0; p) = 0), and

@@ -14,10 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from hosejax.camera.pipeline import read_snapshots, snapshot_matrix
+from hosejax.errors import UserError
 from hosejax.koopman.dmd import DMDSettings, dmd_batch, frequencies, mean_mode, warnings_for
 
 
-class KoopmanError(ValueError):
+class KoopmanError(UserError, ValueError):
     """Input the analysis cannot use (named, with the fix)."""
 
 

@@ -12,8 +12,9 @@ config's optional `plot:` block.
 | 2    | + folds                 | map of the number of real equilibria with the fold curves            |
 | >= 3 | any                     | 2-D slices: number of stable equilibria, largest stable equilibrium |
 | any  | trajectories            | x(tau) of every initial condition by settled branch (Fig 3.1)        |
-| any  | integrate (§1 models)   | trajectories and energies of the schemes (Figs 1.1-1.6)              |
-| 1    | study: refinement       | m-point thresholds, stable counts, x = 0 eigenvalue vs n (§4)        |
+
+A model may draw its own figures (`Model.plot`: the §1 schemes, the m-point refinement study, the pipes'
+flutter maps); the generic figures above read only the declared variables and dimensions.
 """
 
 from __future__ import annotations
@@ -24,8 +25,9 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-from hosejax.plots.common import PlotError  # noqa: E402
-from hosejax.sweep.config import PLOT_KINDS, parse_config  # noqa: E402
+from hosejax.drawing import PlotError  # noqa: E402
+from hosejax.models import MODELS  # noqa: E402
+from hosejax.sweep.config import GENERIC_PLOT_KINDS, parse_config  # noqa: E402
 from hosejax.sweep.store import Result  # noqa: E402
 
 __all__ = ["plot_result", "PlotError"]
@@ -42,8 +44,6 @@ def _plot_spec(result: Result):
 
 def plot_result(result: Result, outdir: Path) -> list[Path]:
     """Draw the figures that fit `result` into `outdir`; returns the PNG paths written."""
-    from hosejax.models.mpoint import plots as refine
-    from hosejax.models.vi import plots as vi
     from hosejax.plots import lines, slices, surfaces, trajectories
 
     if not result.complete:
@@ -59,23 +59,10 @@ def plot_result(result: Result, outdir: Path) -> list[Path]:
     kind = spec.kind
     name = str(result.attrs.get("name", result.path.stem))
     written: list[Path] = []
-    from hosejax.models.pipes import plots as flutter
-
-    if flutter.is_articulated(result):
-        out = []
-        if "limit_cycle" in result.compute:
-            out.append(flutter.limit_cycles(result, outdir / f"{name}_limit_cycle.png"))
-        if "critical_flow" in result.compute and (result.axes[:1] != ["u"] or not out):
-            out.append(flutter.figure(result, outdir / f"{name}.png"))
-            if len(result.axes) >= 2 and min(len(result.axis(a)) for a in result.axes[:2]) >= 4:
-                out.append(flutter.stability_map(result, outdir / f"{name}_map.png"))
-        if not out:
-            raise PlotError(f"{result.path}: plots need critical_flow or limit_cycle in compute")
-        return out
-    if refine.is_refinement(result):
-        return [refine.figure(result, outdir / f"{name}.png", spec)]
-    if "integrate" in result.compute:
-        return [vi.figure(result, outdir / f"{name}.png", spec, kind or "vi")]
+    model = MODELS.get(str(result.attrs.get("model", "")))
+    own = model.plot(result, spec, outdir) if model is not None else None
+    if own is not None:
+        return own
     has_grid = any(c in result.compute for c in ("equilibria", "stability"))
     if "trajectories" in result.compute:
         main = kind == "trajectories" or not has_grid or naxes == 0
@@ -90,7 +77,7 @@ def plot_result(result: Result, outdir: Path) -> list[Path]:
             kind = "stability_surface" if "stability" in result.compute else "equilibrium_surface"
         else:
             kind = "slices"
-    assert kind in PLOT_KINDS
+    assert kind in GENERIC_PLOT_KINDS
     if kind in ("equilibria", "equilibria_stability"):
         written.append(
             lines.equilibria(result, outdir / f"{name}.png", spec, kind == "equilibria_stability")

@@ -17,7 +17,7 @@ import h5py
 import matplotlib.pyplot as plt
 import numpy as np
 
-from hosejax.plots import common
+from hosejax import drawing as common
 
 LEADING_COLORS = ("tab:blue", "tab:red", "tab:green", "black")
 MEAN_COLOR = "hotpink"

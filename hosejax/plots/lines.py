@@ -8,7 +8,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from hosejax.plots import common
+from hosejax import drawing as common
 
 
 def equilibria(result, path: Path, spec, with_stability: bool) -> Path:

@@ -9,7 +9,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import ListedColormap
 
-from hosejax.plots import common
+from hosejax import drawing as common
 
 #: a discrete map for counts 0-4
 COUNTS = ListedColormap(["#f7f7f7", "#c6dbef", "#6baed6", "#2171b5", "#08306b"])
@@ -72,9 +72,9 @@ def slices(result, outdir: Path, name: str, spec) -> list[Path]:
                     head += f", {axes[3]}={values[3][c]:g}"
                 ax.set_title(head, fontsize=8)
                 if i == len(rows) - 1:
-                    ax.set_xlabel(common.axis_label(axes[0]))
+                    ax.set_xlabel(common.axis_label(axes[0], result))
                 if j == 0:
-                    ax.set_ylabel(common.axis_label(axes[1]))
+                    ax.set_ylabel(common.axis_label(axes[1], result))
         fig.colorbar(mesh, ax=axs, label=label, shrink=0.9)
         fig.suptitle(
             f"{common.title(result, spec, name)}: {label}"

@@ -10,7 +10,7 @@ import numpy as np
 from matplotlib.colors import ListedColormap
 from matplotlib.lines import Line2D
 
-from hosejax.plots import common
+from hosejax import drawing as common
 
 
 def _grid(result):
@@ -21,8 +21,8 @@ def _grid(result):
 
 
 def _finish_3d(ax, result, a0, a1, zlabel):
-    ax.set_xlabel(common.axis_label(a0))
-    ax.set_ylabel(common.axis_label(a1))
+    ax.set_xlabel(common.axis_label(a0, result))
+    ax.set_ylabel(common.axis_label(a1, result))
     ax.set_zlabel(zlabel)
     ax.view_init(elev=24, azim=-128)
 
@@ -130,8 +130,8 @@ def fold_map(result, path: Path, spec) -> Path:
             ax.plot(f, ov, "k-", lw=1.6, label="saddle-node" if k == 0 else None)
         else:
             ax.plot(ov, f, "k-", lw=1.6, label="saddle-node" if k == 0 else None)
-    ax.set_xlabel(common.axis_label(a0))
-    ax.set_ylabel(common.axis_label(a1))
+    ax.set_xlabel(common.axis_label(a0, result))
+    ax.set_ylabel(common.axis_label(a1, result))
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(
         f"{common.title(result, spec, 'folds')}: saddle-node curves along {fold_axis}", fontsize=9

@@ -9,7 +9,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.lines import Line2D
 
-from hosejax.plots import common
+from hosejax import drawing as common
 
 STOPPED_COLOR = "tab:purple"
 STATUS_LABELS = {1: "diverged", 2: "singular (A + 1 + βZx = 0)", 3: "step limit", 4: "failed"}

@@ -24,6 +24,8 @@ import time
 
 import numpy as np
 
+from hosejax.errors import UserError
+
 __all__ = [
     "DistributedError",
     "ProcessGroup",
@@ -43,7 +45,7 @@ INIT_TIMEOUT_S = 300
 _ADDRESS = re.compile(r"^(\[[0-9a-fA-F:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
 
 
-class DistributedError(ValueError):
+class DistributedError(UserError, ValueError):
     """The multi-process runtime cannot be joined as asked (flags, address, other processes)."""
 
 

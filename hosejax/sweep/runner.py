@@ -24,12 +24,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from hosejax import devices as hdev
-from hosejax.models.registry import MODELS
-from hosejax.sweep import kernels
-from hosejax.sweep.config import SweepConfig
+from hosejax.errors import UserError
+from hosejax.spec import SweepConfig
+from hosejax.sweep import tasks
+from hosejax.sweep.tasks import layout
 from hosejax.sweep.progress import Progress
 from hosejax.sweep.store import (
-    Coordinate,
     Layout,
     PartInfo,
     ResultError,
@@ -53,16 +53,20 @@ __all__ = [
 ]
 
 
-class SweepError(ValueError):
+class SweepError(UserError, ValueError):
     """The sweep cannot start as asked (an existing output, a config mismatch on resume)."""
 
 
-class SweepInterrupted(Exception):
+class SweepInterrupted(UserError):
     """Ctrl-C or SIGTERM: what was written is kept; the message says how to resume."""
 
+    exit_code = 130
 
-class SweepIncomplete(Exception):
+
+class SweepIncomplete(UserError):
     """A multi-process run ended with chunks missing (a process died); the message says how to finish."""
+
+    exit_code = 1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -126,114 +130,6 @@ def _stop_between_chunks():
             signal.signal(sig, old)
 
 
-def layout(cfg: SweepConfig) -> Layout:
-    """Coordinates, task groups and fixed variables of a sweep's result file."""
-    info = MODELS[cfg.model]
-    coords = [
-        Coordinate(
-            a.name,
-            np.asarray(a.values, np.float64),
-            {
-                "long_name": info.parameters[a.name][0],
-                "units": info.parameters[a.name][1],
-                "spacing": a.spacing,
-            },
-        )
-        for a in cfg.axes
-    ]
-    statics = []
-    spec = kernels.MODEL_SPECS.get(cfg.model)
-    if spec is not None and kernels.grid_variables(cfg):
-        for dim, n in spec.dims.items():
-            coords.append(
-                Coordinate(dim, np.arange(n, dtype=np.int32), {"long_name": spec.dim_docs[dim]})
-            )
-    if cfg.study == "refinement":
-        coords.append(
-            Coordinate(
-                "n_segments",
-                np.asarray(cfg.n_segments_list, np.int32),
-                {"long_name": "number of segments n of the m-point tube"},
-            )
-        )
-        coords.append(
-            Coordinate(
-                "scaling",
-                np.array(cfg.scalings, dtype=object),
-                {"long_name": "fixed_h: h as given; fixed_length: h = L/n, L = n_0 h"},
-            )
-        )
-    elif cfg.model == "articulated":
-        from hosejax.models.pipes import kernels as articulated_kernels
-
-        for dim, n in articulated_kernels.dims(cfg).items():
-            doc = articulated_kernels.DIM_DOCS[dim]
-            coords.append(Coordinate(dim, np.arange(n, dtype=np.int32), {"long_name": doc}))
-        if cfg.cycle is not None and "limit_cycle" in cfg.compute:
-            times = np.linspace(0.0, cfg.cycle.t1, cfg.cycle.samples)
-            statics.append(("lc_t", ("lc_time",), times, {"long_name": "time tau of lc_tip"}))
-    elif cfg.model == "mpoint":
-        from hosejax.models.mpoint import kernels as mpoint_kernels
-
-        for dim, n in mpoint_kernels.dims(cfg).items():
-            if dim == "branch" and not kernels.grid_variables(cfg):
-                continue  # trajectories only
-            doc = mpoint_kernels.DIM_DOCS[dim]
-            coords.append(Coordinate(dim, np.arange(n, dtype=np.int32), {"long_name": doc}))
-    if "folds" in cfg.compute:
-        coords.append(
-            Coordinate(
-                "fold", np.arange(cfg.max_folds, dtype=np.int32), {"long_name": kernels.FOLD_DOC}
-            )
-        )
-    if cfg.trajectories is not None:
-        tr = cfg.trajectories
-        coords.append(
-            Coordinate(
-                "time",
-                np.asarray(tr.saveat, np.float64),
-                {"long_name": "time tau = t/T of (3.38)", "units": "1"},
-            )
-        )
-        coords.append(
-            Coordinate(
-                "ic",
-                np.arange(tr.n_ic, dtype=np.int32),
-                {"long_name": "initial condition (x0 outer, xdot0 inner)"},
-            )
-        )
-        x0, v0 = tr.initial_conditions()
-        statics.append(("x0", ("ic",), x0, {"long_name": "initial displacement x(t0)"}))
-        statics.append(("xdot0", ("ic",), v0, {"long_name": "initial velocity dx/dtau(t0)"}))
-    if cfg.integrate is not None:
-        it = cfg.integrate
-        steps = np.arange(0, it.steps + 1, it.save_every, dtype=np.int64)
-        coords.append(
-            Coordinate(
-                "scheme",
-                np.array(it.schemes, dtype=object),
-                {"long_name": "time-stepping scheme (see the README)"},
-            )
-        )
-        coords.append(
-            Coordinate("step", steps, {"long_name": "step index n (kept every save_every)"})
-        )
-        statics.append(
-            ("time", ("step",), steps * it.h, {"long_name": "time t = n h", "units": "s"})
-        )
-    shrink = (
-        (("branch", "n_equilibria"),)
-        if cfg.model == "mpoint" and cfg.study is None and kernels.grid_variables(cfg)
-        else ()
-    )
-    return Layout(
-        coords=tuple(coords),
-        groups=tuple(kernels.groups(cfg)),
-        statics=tuple(statics),
-        shrink=shrink,
-    )
-
-
 def _round_up(n: int, k: int) -> int:
     return -(-n // k) * k
 
@@ -247,7 +143,7 @@ def _padded(block: np.ndarray, size: int) -> np.ndarray:
 
 def _compile(fn, mesh, example_args, batched_argnums):
     """AOT-compile `fn` with the batch axis of `batched_argnums` split over the mesh's devices, followed
-    by a separately compiled `kernels.assemble` (stacking in its own computation keeps XLA from
+    by a separately compiled `tasks.assemble` (stacking in its own computation keeps XLA from
     recomputing the kernel per stacked element). Returns (run, compile seconds, input shardings).
 
     The kernel runs under `shard_map`: every device works on its own slice with no communication.
@@ -274,7 +170,7 @@ def _compile(fn, mesh, example_args, batched_argnums):
     )
     shapes = compiled.out_info  # (no second trace of the kernel)
     stacker = (
-        jax.jit(kernels.assemble, in_shardings=batch, out_shardings=batch).lower(shapes).compile()
+        jax.jit(tasks.assemble, in_shardings=batch, out_shardings=batch).lower(shapes).compile()
     )
 
     def run(*args):
@@ -655,7 +551,7 @@ def _run_tasks(
                 """One compiled kernel per group, or per task for groups that vary by task."""
                 key = k if group.varying else None
                 if key not in compiled:
-                    gk = kernels.group_kernel(cfg, group, k)
+                    gk = tasks.group_kernel(cfg, group, k)
                     example = (jnp.zeros((batch, gk.inputs(0, 1).shape[1])), *gk.statics)
                     # a kernel with LAPACK eigenvalues inside a loop deadlocks on 2 CPU devices
                     # (measured): such groups run on one device

@@ -35,8 +35,10 @@ import numpy as np
 from h5py import h5d, h5p, h5s, h5t
 
 from hosejax import h5files
-from hosejax.sweep.config import SweepConfig
-from hosejax.sweep.grid import flat_range_slabs
+from hosejax.errors import UserError
+from hosejax.model import Coordinate
+from hosejax.spec import SweepConfig
+from hosejax.grid import flat_range_slabs
 
 __all__ = [
     "ResultWriter",
@@ -58,7 +60,7 @@ FORMAT_VERSION = 1
 _BOOK = "_hosejax"
 
 
-class ResultError(ValueError):
+class ResultError(UserError, ValueError):
     """A result file that cannot be used as asked (missing, damaged, or not a hosejax result)."""
 
 
@@ -98,15 +100,6 @@ class PartInfo:
     share: (
         np.ndarray
     )  # bool, one per chunk (task) of the run: True for the chunks this process owns
-
-
-@dataclasses.dataclass(frozen=True)
-class Coordinate:
-    """A dimension with its coordinate values (a netCDF dimension scale)."""
-
-    name: str
-    values: np.ndarray
-    attrs: dict
 
 
 @dataclasses.dataclass(frozen=True)

@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hosejax.models.tube3.events import Event, _at
+from hosejax.numerics import crossings
 from hosejax.numerics.roots import Search, newton
 from hosejax.models.mpoint import equations as mpoint
 from hosejax.models.tube3.params import Tube3Params
@@ -41,7 +42,7 @@ class _Kernels:
         def analyze(v, p):
             return mpoint.analyze(model, _at(p, axis, v), starts, search)
 
-        def follow(v, guess, p, deflate):
+        def solve(v, guess, p, deflate):
             q = _at(p, axis, v)
 
             def deflated(x):  # with `deflate`, x = 0 is no root (deflation: R(x) (1 + 1/|x|^2))
@@ -52,11 +53,55 @@ class _Kernels:
                 )
                 return r * factor
 
-            x, res = newton(deflated, guess, search.max_iterations)  # res of the deflated residual
-            return (x, res, *mpoint.leading_eigenvalue(model, x, q))
+            return newton(deflated, guess, search.max_iterations)  # res of the deflated residual
+
+        def follow(v, guess, p, deflate):
+            x, res = solve(v, guess, p, deflate)
+            return (x, res, *mpoint.leading_eigenvalue(model, x, _at(p, axis, v)))
+
+        tol, ftol = search.xtol * 10, search.ftol
+
+        def fold_bisection(lo, hi, pair, p, lost, deflate):
+            # the pair exists at lo (`lost`) or at hi (gained); the side at v is whether Newton from the
+            # pair at that end converges to two distinct roots; the pair found replaces it there
+            def step(mid, pair_lo, pair_hi):
+                a, b = jax.tree.map(lambda u, w: jnp.where(lost, u, w), pair_lo, pair_hi)
+                xa, ra = solve(mid, a, p, deflate)
+                xb, rb = solve(mid, b, p, deflate)
+                scale = jnp.max(jnp.abs(xa))
+                apart = jnp.max(jnp.abs(xa - xb)) > tol * jnp.where(scale > 1.0, scale, 1.0)
+                return (ra <= ftol * 10) & (rb <= ftol * 10) & apart, (xa, xb)
+
+            return crossings.bisect_tracking(
+                step, lo, hi, pair, pair, _BISECTION_STEPS, side_lo=lost
+            )
+
+        def stability_bisection(lo, hi, x_lo, x_hi, stable_lo, p, deflate):
+            # the side is stability (largest Re < 0) of the equilibrium followed by Newton from the
+            # mean of the ends' states, else from x_lo, else from x_hi (near a crossing Newton may
+            # need help); if all three fail the bisection stops there (Bisection.steps)
+            def step(mid, x_lo, x_hi):
+                def attempt(guess):
+                    x, res = solve(mid, guess, p, deflate)
+                    return jnp.all(jnp.isfinite(x)) & (res <= ftol * 100), x
+
+                def others():
+                    second = attempt(x_lo)
+                    return jax.lax.cond(second[0], lambda: second, lambda: attempt(x_hi))
+
+                first = attempt(0.5 * (x_lo + x_hi))
+                ok, x = jax.lax.cond(first[0], lambda: first, others)
+                lam_re, _ = mpoint.leading_eigenvalue(model, x, _at(p, axis, mid))
+                return lam_re < 0, x, ok
+
+            return crossings.bisect_tracking(
+                step, lo, hi, x_lo, x_hi, _BISECTION_STEPS, side_lo=stable_lo, can_fail=True
+            )
 
         self.analyze = jax.jit(jax.vmap(analyze, in_axes=(0, None)))
         self.follow = jax.jit(follow)
+        self.fold_bisection = jax.jit(fold_bisection)
+        self.stability_bisection = jax.jit(stability_bisection)
         self.p = p
 
     def sample(self, values):
@@ -111,13 +156,6 @@ def scan(
     out = k.sample(values)
     roots, stable = out["x"], out["stable"]
     events: list[Event] = []
-    tol = search.xtol * 10
-
-    def exists_pair(v, a, b):
-        xa, ra, _, _ = k.track(v, a)
-        xb, rb, _, _ = k.track(v, b)
-        ok = ra <= search.ftol * 10 and rb <= search.ftol * 10
-        return ok and np.max(np.abs(xa - xb)) > tol * max(1.0, np.abs(xa).max())
 
     for i in range(len(values) - 1):
         ra, rb = roots[i], roots[i + 1]
@@ -134,22 +172,17 @@ def scan(
                 first = idx.pop(0)
                 mate = min(idx, key=lambda j: np.max(np.abs(rows[j] - rows[first])))
                 idx.remove(mate)
-                a, b = rows[first].copy(), rows[mate].copy()
-                lo, hi = (
-                    values[i],
-                    values[i + 1],
-                )  # the pair exists at lo ("lost") or at hi ("gained")
-                for _ in range(_BISECTION_STEPS):
-                    mid = 0.5 * (lo + hi)
-                    present = exists_pair(mid, a, b)
-                    if present:
-                        xa, *_ = k.track(mid, a)
-                        xb, *_ = k.track(mid, b)
-                        a, b = xa, xb
-                    if present == (side == "lost"):
-                        lo = mid
-                    else:
-                        hi = mid
+                # the pair exists at lo ("lost") or at hi ("gained"): bisect on its existence
+                r = k.fold_bisection(
+                    jnp.float64(values[i]),
+                    jnp.float64(values[i + 1]),
+                    (jnp.asarray(rows[first]), jnp.asarray(rows[mate])),
+                    k.p,
+                    jnp.bool_(side == "lost"),
+                    jnp.bool_(False),
+                )
+                lo, hi = float(r.lo), float(r.hi)
+                a, b = map(np.asarray, r.state_lo if side == "lost" else r.state_hi)
                 value = 0.5 * (lo + hi)
                 events.append(
                     Event(
@@ -164,29 +197,17 @@ def scan(
         for ja, jb in pairs:
             if stable[i, ja] == stable[i + 1, jb] or min(stable[i, ja], stable[i + 1, jb]) < 0:
                 continue
-            lo, hi = values[i], values[i + 1]
-            x_lo, x_hi = ra[ja].copy(), rb[jb].copy()
-            s_lo = stable[i, ja]
-            lam_im = 0.0
-            steps = 0
-            for steps in range(1, _BISECTION_STEPS + 1):
-                mid = 0.5 * (lo + hi)
-                for guess in (
-                    0.5 * (x_lo + x_hi),
-                    x_lo,
-                    x_hi,
-                ):  # near a crossing Newton may need help
-                    x_mid, res, lam_re, lam_im = k.track(mid, guess, deflate_zero=ja != 0)
-                    if np.all(np.isfinite(x_mid)) and res <= search.ftol * 100:
-                        break
-                else:
-                    steps -= 1
-                    break
-                s_mid = int(lam_re < 0)
-                if s_mid == s_lo:
-                    lo, x_lo = mid, x_mid
-                else:
-                    hi, x_hi = mid, x_mid
+            r = k.stability_bisection(
+                jnp.float64(values[i]),
+                jnp.float64(values[i + 1]),
+                jnp.asarray(ra[ja]),
+                jnp.asarray(rb[jb]),
+                jnp.bool_(stable[i, ja] == 1),
+                k.p,
+                jnp.bool_(ja != 0),
+            )
+            lo, hi, steps = float(r.lo), float(r.hi), int(r.steps)
+            x_lo, x_hi = np.asarray(r.state_lo), np.asarray(r.state_hi)
             # a bisection that never left one end did not follow one equilibrium (two close ones were
             # swapped by the matching, or one was missed at a sample): keep the whole interval
             moved = lo != values[i] and hi != values[i + 1]

@@ -17,7 +17,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from hosejax.models.mpoint import equations as mpoint
-from hosejax.sweep.config import SweepConfig
+from hosejax.numerics import crossings
+from hosejax.spec import SweepConfig
 
 
 def model_of(cfg: SweepConfig) -> mpoint.MPoint:
@@ -37,7 +38,7 @@ DIM_DOCS = {
 
 
 def variables(cfg: SweepConfig):
-    from hosejax.sweep.kernels import Variable
+    from hosejax.model import Variable
 
     f8, i1, i4 = np.dtype("f8"), np.dtype("i1"), np.dtype("i4")
     out = [
@@ -67,7 +68,7 @@ def variables(cfg: SweepConfig):
 
 
 def make_grid_kernel(cfg: SweepConfig):
-    from hosejax.sweep.kernels import _with_values
+    from hosejax.models.shared import with_values as _with_values
 
     model = model_of(cfg)
     names = cfg.axis_names
@@ -103,25 +104,15 @@ def make_grid_kernel(cfg: SweepConfig):
 
 
 def trajectory_variables(cfg: SweepConfig):
-    from hosejax.sweep.kernels import Variable, base_trajectory_variables
+    from hosejax.models.shared import trajectory_variables as variables
 
-    out = []
-    for v in base_trajectory_variables():
-        if v.name in ("traj_x", "traj_xdot"):
-            v = Variable(
-                v.name,
-                ("time", "dof"),
-                v.dtype,
-                v.long_name.replace("x(tau) of (3.38)", "x_i(tau) of (4.9)"),
-            )
-        out.append(v)
-    return tuple(out)
+    return variables("x_i(tau) of (4.9); NaN after the solve stopped", ("dof",))
 
 
 def make_trajectory_kernel(cfg: SweepConfig):
     """Initial conditions: every dof starts at x0 with velocity xdot0 (a uniform stretch)."""
     from hosejax.integrate import trajectories
-    from hosejax.sweep.kernels import _with_values
+    from hosejax.models.shared import with_values as _with_values
 
     model = model_of(cfg)
     names = cfg.axis_names
@@ -143,7 +134,7 @@ def make_trajectory_kernel(cfg: SweepConfig):
 
 
 def refinement_variables(cfg: SweepConfig):
-    from hosejax.sweep.kernels import Variable
+    from hosejax.model import Variable
 
     (axis,) = cfg.axis_names
     f8, i4 = np.dtype("f8"), np.dtype("i4")
@@ -203,18 +194,17 @@ def make_refinement_kernel(cfg: SweepConfig, n_segments: int):
         best = jnp.max(mean_x, axis=1)
         lead = a["eig_re"][:, 0, 0]
         # x = 0 threshold: the first sign change of its leading real part, refined by bisection
-        neg = lead < 0
-        change = neg[:-1] & ~neg[1:]
-        k = jnp.argmax(change)
-
-        def bisect(_, lohi):
-            lo, hi = lohi
-            mid = 0.5 * (lo + hi)
-            go_up = lead0(dataclasses.replace(base, **{axis: mid}))[0] < 0
-            return jnp.where(go_up, mid, lo), jnp.where(go_up, hi, mid)
-
-        lo, hi = jax.lax.fori_loop(0, 60, bisect, (values[k], values[k + 1]))
-        threshold = jnp.where(jnp.any(change), 0.5 * (lo + hi), jnp.nan)
+        # (the first change of `lead < 0` from true to false; the side at lo is "stable")
+        first = crossings.sign_changes(lead < 0, direction=-1, max_crossings=1)
+        k = first.index[0]
+        lo, hi = crossings.bisect(
+            lambda mid: lead0(dataclasses.replace(base, **{axis: mid}))[0] < 0,
+            values[k],
+            values[k + 1],
+            60,
+            side_lo=True,
+        )
+        threshold = jnp.where(first.valid[0], crossings.midpoint(lo, hi), jnp.nan)
         # the first loss of stability of a stable equilibrium to a complex pair (a Hopf point), at the
         # resolution of the axis: a sample with stable equilibria followed by one with fewer, where the
         # leading eigenvalue of some equilibrium is a complex pair with positive real part
@@ -223,20 +213,15 @@ def make_refinement_kernel(cfg: SweepConfig, n_segments: int):
             (lead_all > 0) & (jnp.abs(jnp.nan_to_num(a["eig_im"][:, :, 0])) > 1e-9), axis=1
         )
         n_stable = jnp.sum(stable, axis=1)
-        fewer = (n_stable[1:] < n_stable[:-1]) & complex_up[1:]
-        kh = jnp.argmax(fewer)
+        fewer = crossings.locate((n_stable[1:] < n_stable[:-1]) & complex_up[1:], 1)
+        kh = fewer.index[0]
 
-        def bisect_hopf(
-            _, lohi
-        ):  # refine between the two samples: is the stable count still that at lo?
-            lo, hi = lohi
-            mid = 0.5 * (lo + hi)
+        def still_stable(mid):  # refine between the two samples: is the stable count still that at lo?
             am = mpoint.analyze(model, dataclasses.replace(base, **{axis: mid}), starts, search)
-            go_up = jnp.sum(am["stable"] == 1) >= n_stable[kh]
-            return jnp.where(go_up, mid, lo), jnp.where(go_up, hi, mid)
+            return jnp.sum(am["stable"] == 1) >= n_stable[kh]
 
-        hlo, hhi = jax.lax.fori_loop(0, 40, bisect_hopf, (values[kh], values[kh + 1]))
-        hopf = jnp.where(jnp.any(fewer), 0.5 * (hlo + hhi), jnp.nan)
+        hlo, hhi = crossings.bisect(still_stable, values[kh], values[kh + 1], 40, side_lo=True)
+        hopf = jnp.where(fewer.valid[0], crossings.midpoint(hlo, hhi), jnp.nan)
         return {
             "h_used": h,
             "n_equilibria": a["count"],

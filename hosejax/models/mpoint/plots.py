@@ -13,7 +13,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from hosejax.plots import common
+from hosejax import drawing as common
 
 SCALING_STYLE = {
     "fixed_h": ("-", "o", "fixed $h$"),
@@ -60,7 +60,7 @@ def figure(result, path: Path, spec) -> Path:
                 label=f"first Hopf point, {label}",
             )
     ax.set_xlabel("number of segments $n$")
-    ax.set_ylabel(common.axis_label(axis))
+    ax.set_ylabel(common.axis_label(axis, result))
     ax.set_title("(a) stability thresholds")
     ax.set_xticks(ns)
     ax.grid(alpha=0.3)

@@ -26,10 +26,12 @@ from __future__ import annotations
 
 import dataclasses
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hosejax.model import Parameter
 from hosejax.numerics import linear
 
 __all__ = [
@@ -74,20 +76,40 @@ class Articulated:
         return out
 
 
-@dataclasses.dataclass(frozen=True)
-class PipeParams:
-    """Dimensionless parameters (Païdoussis §3.3): flow velocity u, mass ratio β, gravity γ, damping."""
+#: the parameters of both pipes (articulated and continuum), dimensionless (Païdoussis §3.3)
+PARAMETERS: dict[str, Parameter] = {
+    "u": Parameter("u", "dimensionless flow velocity (M/EI)^1/2 U L", "1", 0.0, 0.0),
+    "beta": Parameter("beta", "mass ratio M/(M+m), at most 1", "1", 0.2, 0.0, True, 1.0),
+    "gamma": Parameter("gamma", "gravity (M+m) g L^3/EI, > 0 hanging", "1", 0.0),
+    "alpha": Parameter("alpha", "Kelvin-Voigt damping", "1", 0.0, 0.0),
+    "sigma": Parameter("sigma", "external damping", "1", 0.0, 0.0),
+}
 
-    u: float = 0.0
-    beta: float = 0.2
-    gamma: float = 0.0
-    alpha: float = 0.0
-    sigma: float = 0.0
+
+def _float64(value):
+    try:
+        return jnp.asarray(value, dtype=jnp.float64)
+    except (TypeError, ValueError):
+        return value  # not a number: the check names the parameter
 
 
-jax.tree_util.register_dataclass(
-    PipeParams, data_fields=["u", "beta", "gamma", "alpha", "sigma"], meta_fields=[]
-)
+class PipeParams(eqx.Module):
+    """Dimensionless parameters (Païdoussis §3.3): flow velocity u, mass ratio β (0 < β <= 1),
+    gravity γ, damping α (Kelvin–Voigt) and σ (external); validated at construction
+    (`ParameterError`), never inside jitted code."""
+
+    u: jax.Array = eqx.field(default=0.0, converter=_float64)
+    beta: jax.Array = eqx.field(default=0.2, converter=_float64)
+    gamma: jax.Array = eqx.field(default=0.0, converter=_float64)
+    alpha: jax.Array = eqx.field(default=0.0, converter=_float64)
+    sigma: jax.Array = eqx.field(default=0.0, converter=_float64)
+
+    def __check_init__(self):
+        for name, parameter in PARAMETERS.items():
+            parameter.check(getattr(self, name))
+
+    def to_dict(self) -> dict[str, float]:
+        return {name: float(getattr(self, name)) for name in PARAMETERS}
 
 
 def _points(model: Articulated, q):

@@ -108,3 +108,18 @@ def eigenvalues(u, beta, gamma, alpha=0.0, sigma=0.0, n: int = N_MODES) -> np.nd
     C, K = matrices(u, beta, gamma, alpha, sigma, n)
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-K, -C]])
     return np.linalg.eigvals(A)
+
+
+def polynomial_matrices(par, n: int = N_MODES):
+    """(M, C0, C1, K0, K1, K2) of M q̈ + C(u) q̇ + K(u) q = 0 with C(u) = C0 + u C1 and
+    K(u) = K0 + u K1 + u² K2, traceable in the parameters `par` (a `PipeParams`; its u is unused):
+    the Galerkin system of `matrices` in the form the sweep kernels of both pipes take."""
+    import jax.numpy as jnp
+
+    B, C2, D, lam4 = (jnp.asarray(a) for a in _integrals(n))
+    Lam = jnp.diag(lam4)
+    eye = jnp.eye(n)
+    C0 = par.alpha * Lam + par.sigma * eye
+    C1 = 2.0 * jnp.sqrt(par.beta) * B
+    K0 = Lam - par.gamma * C2 + par.gamma * D + par.gamma * B
+    return eye, C0, C1, K0, jnp.zeros((n, n)), C2

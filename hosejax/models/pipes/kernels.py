@@ -18,8 +18,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from hosejax.models.pipes import articulated as ar
-from hosejax.numerics import linear
-from hosejax.sweep.kernels import Variable
+from hosejax.numerics import crossings, linear
+from hosejax.model import Variable
 
 DIM_DOCS = {
     "lc_time": "sample of the nonlinear run (times in the variable lc_t)",
@@ -39,7 +39,7 @@ def dims(cfg) -> dict[str, int]:
     if "limit_cycle" in cfg.compute:
         out["lc_time"] = cfg.cycle.samples
     if "stability" in cfg.compute:
-        out["mode"] = 2 * cfg.n_joints
+        out["mode"] = 2 * _dof(cfg)
     if "critical_flow" in cfg.compute:
         out["crossing"] = cfg.flow.max_crossings
     return out
@@ -84,7 +84,12 @@ def variables(cfg) -> tuple[Variable, ...]:
     return tuple(out)
 
 
-def _matrices(m: ar.Articulated, par: ar.PipeParams):
+def _dof(cfg) -> int:
+    """Degrees of freedom: the joints of the articulated pipe, the beam modes of the continuum."""
+    return cfg.settings["n_joints"] if "n_joints" in cfg.settings else cfg.settings["n_modes"]
+
+
+def matrices(m: ar.Articulated, par: ar.PipeParams):
     """M and the coefficients of C(u) = C0 + u C1, K(u) = K0 + u K1 + u² K2."""
     mats = [ar.linear_matrices(m, dataclasses.replace(par, u=v)) for v in (0.0, 1.0, -1.0)]
     (M, C0, K0), (_, Cp, Kp), (_, Cm, Km) = mats
@@ -102,16 +107,16 @@ def _growth(mats, u):
     return jnp.real(ev)[k] - _TOL * (1.0 + jnp.max(jnp.abs(ev))), ev[k]
 
 
-def make_grid_kernel(cfg):
+def make_grid_kernel(cfg, matrices_of):
     names = cfg.axis_names
-    m = model(cfg)
+    m = model(cfg) if "limit_cycle" in cfg.compute else None
     flow = cfg.flow
     kmax = flow.max_crossings if flow else 1
     us = jnp.linspace(1e-9, flow.u_max, flow.samples) if flow else None
 
     def one(row, fixed):
         par = dataclasses.replace(fixed, **{n: row[i] for i, n in enumerate(names)})
-        mats = _matrices(m, par)
+        mats = matrices_of(par)
         out = {}
         if "stability" in cfg.compute:
             ev = _eigs(mats, par.u)
@@ -125,27 +130,19 @@ def make_grid_kernel(cfg):
         if "critical_flow" in cfg.compute:
             g = jax.vmap(lambda u: _growth(mats, u)[0])(us)
             unstable = g > 0
-            change = unstable[1:] != unstable[:-1]
-            count = jnp.sum(change).astype(jnp.int32)
-            (idx,) = jnp.nonzero(change, size=kmax, fill_value=0)
-            valid = jnp.arange(kmax) < count
+            found = crossings.sign_changes(unstable, max_crossings=kmax)
+            count, idx, valid = found.count, found.index, found.valid
 
             def refine(i):
                 below = unstable[i]
-                lo, hi = us[i], us[i + 1]
-
-                def body(_, bounds):
-                    lo, hi = bounds
-                    mid = 0.5 * (lo + hi)
-                    same = (_growth(mats, mid)[0] > 0) == below
-                    return jnp.where(same, mid, lo), jnp.where(same, hi, mid)
-
-                lo, hi = jax.lax.fori_loop(0, _BISECTIONS, body, (lo, hi))
+                lo, hi = crossings.bisect(
+                    lambda mid: _growth(mats, mid)[0] > 0, us[i], us[i + 1], _BISECTIONS, below
+                )
                 lam = _growth(mats, jnp.where(below, lo, hi))[1]
                 omega = jnp.abs(jnp.imag(lam))
                 flutter = omega > 1e-6 * (1.0 + jnp.abs(lam))
                 return (
-                    0.5 * (lo + hi),
+                    crossings.midpoint(lo, hi),
                     jnp.where(flutter, 1, 2).astype(jnp.int8),
                     jnp.where(flutter, omega, 0.0),
                     (~below).astype(jnp.int8),

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from hosejax.plots.common import PlotError  # noqa: E402
+from hosejax.drawing import PlotError  # noqa: E402
 
 
 def is_articulated(result) -> bool:
@@ -125,3 +125,20 @@ def stability_map(result, path: Path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def figures(result, outdir: Path) -> list[Path]:
+    """Every figure of a pipe sweep: limit cycles, u_cf against the first axis, the 2-D map."""
+    from hosejax.drawing import PlotError
+
+    name = str(result.attrs.get("name", result.path.stem))
+    out = []
+    if "limit_cycle" in result.compute:
+        out.append(limit_cycles(result, outdir / f"{name}_limit_cycle.png"))
+    if "critical_flow" in result.compute and (result.axes[:1] != ["u"] or not out):
+        out.append(figure(result, outdir / f"{name}.png"))
+        if len(result.axes) >= 2 and min(len(result.axis(a)) for a in result.axes[:2]) >= 4:
+            out.append(stability_map(result, outdir / f"{name}_map.png"))
+    if not out:
+        raise PlotError(f"{result.path}: plots need critical_flow or limit_cycle in compute")
+    return out

@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.numerics import polynomial
+from hosejax.numerics import crossings, polynomial
 from hosejax.numerics.stability import characteristic_coefficients
 from hosejax.models.tube3 import equations as tube3
 from hosejax.models.tube3.params import PARAMETER_NAMES, ParameterError, Tube3Params
@@ -43,41 +43,7 @@ COEFF_KINDS = ("singular", "hopf", "real")  # c2, c1, c0
 _BISECTION_STEPS = 80
 
 
-@dataclasses.dataclass(frozen=True)
-class Event:
-    """One bifurcation event along a scanned axis.
-
-    - `value`: the axis value of the event;
-    - `type`: ``"fold"`` or ``"stability_change"``;
-    - `x`: the equilibrium there (the double root for a fold);
-    - `branch`: the branch index at `value` (0 is x = 0; 1-3 the cubic's roots by descending real part);
-      for a fold, the two merging branches as a tuple (i, i + 1);
-    - `kind`: ``"saddle_node"`` for folds, else ``"real"``, ``"hopf"`` or ``"singular"`` (module doc);
-    - `stable_after`: for stability changes, whether the branch is stable just above `value`;
-    - `bracket`: None when `value` is refined to float64 precision; else the (lo, hi) interval it is
-      known to lie in (the m-point scan, when following the equilibrium failed part-way).
-    """
-
-    value: float
-    type: str
-    x: float
-    branch: int | tuple[int, int]
-    kind: str
-    stable_after: bool | None = None
-    bracket: tuple[float, float] | None = None
-
-    def to_json(self) -> dict:
-        branch = list(self.branch) if isinstance(self.branch, tuple) else self.branch
-        return {
-            "value": self.value,
-            "type": self.type,
-            "x": self.x,
-            "branch": branch,
-            "kind": self.kind,
-            "stable_after": self.stable_after,
-            "refined": self.bracket is None,
-            **({"bracket": list(self.bracket)} if self.bracket is not None else {}),
-        }
+from hosejax.model import Event  # noqa: E402  (re-exported: the events of every model)
 
 
 def _at(p: Tube3Params, axis: str, value) -> Tube3Params:
@@ -98,28 +64,21 @@ def _sample(p, axis, values):
 def _bisect(g, lo, hi, state_lo, state_hi, track):
     """Bisection for a sign change of g(v, state) on [lo, hi]; `track` updates the followed state."""
 
-    def body(_, carry):
-        lo, hi, s_lo, s_hi, pos_lo = carry
-        mid = 0.5 * (lo + hi)
+    def step(mid, s_lo, s_hi):  # the state at mid is followed from the mean of the ends' states
         s_mid = track(mid, 0.5 * (s_lo + s_hi))
-        pos_mid = g(mid, s_mid) > 0
-        go_right = pos_mid == pos_lo  # the sign change is in [mid, hi]
-        lo = jnp.where(go_right, mid, lo)
-        hi = jnp.where(go_right, hi, mid)
-        s_lo = jnp.where(go_right, s_mid, s_lo)
-        s_hi = jnp.where(go_right, s_hi, s_mid)
-        return lo, hi, s_lo, s_hi, pos_lo
+        return g(mid, s_mid) > 0, s_mid
 
-    init = (lo, hi, state_lo, state_hi, g(lo, state_lo) > 0)
-    lo, hi, s_lo, s_hi, _ = jax.lax.fori_loop(0, _BISECTION_STEPS, body, init)
-    return 0.5 * (lo + hi)
+    r = crossings.bisect_tracking(
+        step, lo, hi, state_lo, state_hi, _BISECTION_STEPS, side_lo=g(lo, state_lo) > 0
+    )
+    return crossings.midpoint(r.lo, r.hi)
 
 
 def fold_sign_change(disc_a, disc_b, ok_a, ok_b):
     """Whether a fold lies between two samples: the discriminant's sign differs (zero counts as
     negative) and the cubic is non-degenerate (a3 != 0, finite discriminant) at both. Works on numpy
     and JAX arrays alike."""
-    return ((disc_a > 0) != (disc_b > 0)) & ok_a & ok_b
+    return crossings.changed(disc_a > 0, disc_b > 0, ok_a & ok_b)
 
 
 def cubic_is_regular(coeffs, disc):
@@ -214,7 +173,10 @@ def scan(p: Tube3Params, axis: str, start: float, stop: float, num: int = 2001) 
     # ---- folds: sign changes of the discriminant between non-degenerate samples -----------------
     nondeg = cubic_is_regular(coeffs, disc)
     pos = disc > 0
-    fold_k = np.flatnonzero(fold_sign_change(disc[:-1], disc[1:], nondeg[:-1], nondeg[1:]))
+    found = crossings.locate(
+        jnp.asarray(fold_sign_change(disc[:-1], disc[1:], nondeg[:-1], nondeg[1:])), len(values) - 1
+    )
+    fold_k = np.asarray(found.index)[: int(found.count)]
     fold_at = set(fold_k.tolist())
     if fold_k.size:
         v_f, x_d = map(
@@ -251,7 +213,7 @@ def scan(p: Tube3Params, axis: str, start: float, stop: float, num: int = 2001) 
         for ba, bb in pairs:
             ca, cb = an.coeffs[k, ba], an.coeffs[k + 1, bb]
             for j in range(3):
-                if (ca[j] > 0) != (cb[j] > 0):
+                if crossings.changed(ca[j] > 0, cb[j] > 0):
                     cand.append((k, an.x[k, ba], an.x[k + 1, bb], j, ba == 0))
 
     if cand:

@@ -34,6 +34,7 @@ import numpy as np
 __all__ = [
     "PARAMETER_NAMES",
     "PARAMETER_INFO",
+    "PARAMETERS",
     "THESIS_DEFAULTS",
     "ParameterError",
     "Tube3Params",
@@ -46,8 +47,8 @@ __all__ = [
 ]
 
 
-class ParameterError(ValueError):
-    """A parameter value is outside the model's valid range (or not a finite number)."""
+from hosejax.errors import ParameterError  # noqa: E402  (re-exported)
+from hosejax.model import Parameter  # noqa: E402
 
 
 #: The thesis's parameters (3.49), with u0 = 0.5 as in (3.40).
@@ -76,6 +77,13 @@ PARAMETER_INFO: dict[str, tuple[str, str, str, float | None, bool]] = {
     "beta": ("area loss per squared stretch", "1", "> 0", 0.0, True),
     "xi": ("stretch stiffness", "N", ">= 0", 0.0, False),
     "u0": ("inflow fluid velocity", "m/s", "any finite value", None, False),
+}
+
+
+#: the parameters as declared for the model interface (`hosejax.model.Parameter`)
+PARAMETERS: dict[str, Parameter] = {
+    name: Parameter(name, info[0], info[1], THESIS_DEFAULTS[name], info[3], info[4])
+    for name, info in PARAMETER_INFO.items()
 }
 
 

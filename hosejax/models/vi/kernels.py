@@ -35,14 +35,14 @@ import numpy as np
 from hosejax.integrate import schemes as sch
 from hosejax.integrate import variational as vi
 from hosejax.models.vi import circle, oscillator
-from hosejax.sweep.config import SweepConfig
+from hosejax.spec import SweepConfig
 
 OK, FAILED_STEP, NON_FINITE, FOLDED = 0, 1, 2, 3
 STATUS_NAMES = {OK: "ok", FAILED_STEP: "failed step", NON_FINITE: "blew up", FOLDED: "folded step"}
 
 
 def variables(cfg: SweepConfig):
-    from hosejax.sweep.kernels import Variable
+    from hosejax.model import Variable
 
     f8, i1 = np.dtype("f8"), np.dtype("i1")
     out = [Variable("vi_x", ("scheme", "step"), f8, "position x at the kept steps")]
@@ -177,7 +177,7 @@ def _circle(scheme: str, p, spec):
 
 def make_kernel(cfg: SweepConfig):
     """`kernel(points (B, n_axes), fixed) -> {name: (B, scheme, step) or (B, scheme)}`."""
-    from hosejax.sweep.kernels import _with_values
+    from hosejax.models.shared import with_values as _with_values
 
     names = cfg.axis_names
     spec = cfg.integrate

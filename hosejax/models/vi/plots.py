@@ -13,7 +13,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from hosejax.plots import common
+from hosejax import drawing as common
 
 SCHEME_COLORS = {
     "variational": "tab:blue",
@@ -45,12 +45,11 @@ def _first_point(arr, naxes):
 
 
 def _window(result) -> int:
-    from hosejax.sweep.config import parse_config
+    import yaml
 
     try:
-        return parse_config(
-            str(result.attrs["config"]), source=str(result.path)
-        ).integrate.rolling_window
+        block = yaml.safe_load(str(result.attrs["config"]))["integrate"]
+        return int(float(block.get("rolling_window", 100)))
     except Exception:
         return 100
 

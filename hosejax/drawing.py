@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hosejax.models.tube3.params import PARAMETER_INFO
+from hosejax.errors import UserError
 
 #: one colour per branch, shared by every figure (branch 0 is x = 0)
 BRANCH_COLORS = (
@@ -29,7 +29,7 @@ SYMBOLS = {
 }
 
 
-class PlotError(ValueError):
+class PlotError(UserError, ValueError):
     """A result that cannot be drawn as asked."""
 
 
@@ -37,11 +37,12 @@ def color(branch: int) -> str:
     return BRANCH_COLORS[branch % len(BRANCH_COLORS)]
 
 
-def axis_label(name: str) -> str:
-    from hosejax.models.registry import MODELS
-
-    tables = [PARAMETER_INFO] + [m.parameters for m in MODELS.values()]
-    unit = next((t[name][1] for t in tables if name in t), "")
+def axis_label(name: str, result=None) -> str:
+    """The label of an axis: its symbol and the unit its coordinate in `result` declares."""
+    unit = ""
+    if result is not None and name in result.file:
+        unit = result.file[name].attrs.get("units", "")
+        unit = unit.decode() if isinstance(unit, bytes) else str(unit)
     symbol = SYMBOLS.get(name, name)
     return f"{symbol} [{unit}]" if unit and unit != "1" else symbol
 
@@ -116,7 +117,7 @@ def save(fig, path, dpi: int = 120):
 
 def style_axis(ax, result, axis: str, ylabel: str, title: str) -> None:
     """Labels, grid, legend and log scale (for log-spaced axes) of a line panel."""
-    ax.set_xlabel(axis_label(axis))
+    ax.set_xlabel(axis_label(axis, result))
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3)

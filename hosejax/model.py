@@ -1,0 +1,387 @@
+"""The model interface: what every model declares, in one place, so that the engine, the command line,
+the file writer, the fits, the docs and the plots ask the model instead of naming it.
+
+A model is a final subclass of `Model` living in its own folder under `hosejax/models/`, registered by
+one line in `hosejax.models.MODELS`. It declares
+
+- its `name`, a one-line `description`, and a `summary` for the docs;
+- its parameters: `Params`, an immutable pytree (an `equinox.Module` whose fields are float64 arrays, so
+  a jitted function of it compiles once for every parameter value) validated at construction, and
+  `parameters`, the `Parameter` table (meaning, unit, valid range, default) that validation, the config
+  reader, the CLI flags and the docs read;
+- its `settings` (config keys such as `n_segments`, with types, defaults and ranges: `hosejax.settings`);
+- the `compute` kinds it offers and, for each kind, its output `variables` (`Variable`: dims, dtype,
+  units, a short long_name and, for status codes, their values and meanings);
+- `layout(cfg)`: the task groups of a sweep (each a flattened index space with one kernel) and the
+  model's coordinates, and `kernel(cfg, group, task)`: the per-point kernel of a group (pure, vmapped,
+  parameters traced so a sweep never recompiles);
+- optionally its physics for generic tools: `residual(cfg)` (the equations F(x, x', x''; p) = 0, from
+  which stability, fits and continuation follow) and `system(cfg)` (the first-order field for
+  trajectories); its point and scan reports; its plots.
+
+Capabilities a model does not have raise `NotImplementedError` from the base class, and `offers(...)`
+says which it has, so generic code never inspects a model's class or name.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from collections.abc import Callable
+from typing import Any, ClassVar
+
+import numpy as np
+
+from hosejax.errors import ParameterError
+
+__all__ = [
+    "Parameter",
+    "Variable",
+    "Coordinate",
+    "Group",
+    "GroupKernel",
+    "ModelLayout",
+    "Residual",
+    "Event",
+    "Model",
+    "check_parameters",
+]
+
+
+# ---- parameters ----------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Parameter:
+    """A model parameter: its meaning, unit, default and valid range (`lower` < value (`strict`) or
+    <= value; value <= `upper`). Checked once, where values enter (the pytree's constructor, the
+    config reader, the CLI); never inside jitted code."""
+
+    name: str
+    description: str
+    unit: str
+    default: float
+    lower: float | None = None
+    strict: bool = False
+    upper: float | None = None
+
+    @property
+    def valid(self) -> str:
+        """The valid range in words, e.g. '> 0', '>= 0 and <= 1', 'any finite value'."""
+        parts = []
+        if self.lower is not None:
+            parts.append(f"{'>' if self.strict else '>='} {self.lower:g}")
+        if self.upper is not None:
+            parts.append(f"<= {self.upper:g}")
+        return " and ".join(parts) if parts else "any finite value"
+
+    def check(self, value) -> None:
+        """Raise `ParameterError` unless every element of `value` is in range (tracers pass)."""
+        import jax
+
+        if isinstance(value, jax.core.Tracer):
+            return
+        head = f"{self.name} ({self.description}, {self.unit})"
+        try:
+            arr = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ParameterError(
+                f"{head} must be {self.valid}; got {value!r}, which is not a number"
+            ) from None
+        flat = arr.reshape(-1)
+        checks = [(~np.isfinite(flat), self.valid)]
+        with np.errstate(invalid="ignore"):
+            if self.lower is not None:
+                low = (flat <= self.lower) if self.strict else (flat < self.lower)
+                checks.append((low, self.valid if self.upper is None else self.valid.split(" and ")[0]))
+            if self.upper is not None:
+                checks.append((flat > self.upper, f"<= {self.upper:g}"))
+        for bad, rule in checks:
+            if bad.any():
+                first = int(np.argmax(bad))
+                index = tuple(int(i) for i in np.unravel_index(first, arr.shape))
+                where = "" if arr.ndim == 0 else f" (at index {index})"
+                raise ParameterError(f"{head} must be {rule}; got {float(flat[first]):g}{where}")
+
+
+def check_parameters(table: dict[str, Parameter], name: str, value) -> None:
+    """Check `value` against parameter `name` of `table`; unknown names list the valid ones."""
+    if name not in table:
+        raise ParameterError(f"unknown parameter {name!r}; the parameters are: {', '.join(table)}")
+    table[name].check(value)
+
+
+# ---- what a sweep writes -------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Variable:
+    """One output variable: its name, the model dimensions it adds after the grid's, its dtype, a
+    long_name, its units and, for status or type codes, `flags`: ((value, meaning), ...)."""
+
+    name: str
+    dims: tuple[str, ...]
+    dtype: np.dtype
+    long_name: str
+    units: str = ""
+    flags: tuple[tuple[int, str], ...] = ()
+
+
+@dataclasses.dataclass(frozen=True)
+class Coordinate:
+    """A dimension with its coordinate values (a netCDF dimension scale)."""
+
+    name: str
+    values: np.ndarray
+    attrs: dict
+
+
+@dataclasses.dataclass(frozen=True)
+class Group:
+    """A family of tasks: chunks of a flattened index space `base_dims`, one kernel for all of them
+    (e.g. the grid points, the lines along a fold axis, the (point, initial condition) pairs)."""
+
+    name: str
+    base_dims: tuple[str, ...]
+    base_shape: tuple[int, ...]
+    variables: tuple[Variable, ...]
+    per_task: int
+    unit: str  # what the items are, plural: "points", "trajectories", ...
+    varying: bool = False  # a different kernel per task (e.g. one per segment count)
+    single_device: bool = False  # run on one device only (kernels that must not be sharded)
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.base_shape, dtype=np.int64))
+
+    @property
+    def n_tasks(self) -> int:
+        return max(1, -(-self.size // self.per_task))
+
+    def task_range(self, k: int) -> tuple[int, int]:
+        return k * self.per_task, min(self.size, (k + 1) * self.per_task)
+
+
+@dataclasses.dataclass(frozen=True)
+class GroupKernel:
+    """How to run a group: `fn(inputs, *statics)` batched over the rows of `inputs(start, stop)`.
+
+    `fn` returns a dict of arrays (or of nested tuples of (B,) arrays, stacked on the host by
+    `hosejax.numerics.columns.stack_columns`), one per variable of the group."""
+
+    fn: Callable
+    statics: tuple
+    inputs: Callable[[int, int], np.ndarray]
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelLayout:
+    """What a model adds to a result file: coordinates of its own dimensions, the task groups, fixed
+    variables ((name, dims, data, attrs)), and dimensions that shrink at the end of the run to the
+    largest count of a variable ((dim, count variable))."""
+
+    coords: tuple[Coordinate, ...]
+    groups: tuple[Group, ...]
+    statics: tuple[tuple[str, tuple[str, ...], np.ndarray, dict], ...] = ()
+    shrink: tuple[tuple[str, str], ...] = ()
+
+
+@dataclasses.dataclass(frozen=True)
+class Residual:
+    """A model's equations as residuals, for generic stability, fits and continuation.
+
+    - `full(x, xp, xpp, p)`: F(x, x', x''; p) ∈ ℝᵈ, zero along solutions;
+    - `steady(x, p)`: F(x, 0, 0; p), the equilibrium equations (possibly cheaper than `full`).
+    """
+
+    name: str
+    dof: int
+    full: Callable
+    steady: Callable
+
+
+@dataclasses.dataclass(frozen=True)
+class Event:
+    """One bifurcation event along a scanned axis.
+
+    - `value`: the axis value of the event;
+    - `type`: ``"fold"`` or ``"stability_change"``;
+    - `x`: the equilibrium there (the double root for a fold);
+    - `branch`: the branch index at `value` (0 is x = 0; 1-3 the cubic's roots by descending real part);
+      for a fold, the two merging branches as a tuple (i, i + 1);
+    - `kind`: ``"saddle_node"`` for folds, else ``"real"``, ``"hopf"`` or ``"singular"`` (module doc);
+    - `stable_after`: for stability changes, whether the branch is stable just above `value`;
+    - `bracket`: None when `value` is refined to float64 precision; else the (lo, hi) interval it is
+      known to lie in (the m-point scan, when following the equilibrium failed part-way).
+    """
+
+    value: float
+    type: str
+    x: float
+    branch: int | tuple[int, int]
+    kind: str
+    stable_after: bool | None = None
+    bracket: tuple[float, float] | None = None
+
+    def to_json(self) -> dict:
+        branch = list(self.branch) if isinstance(self.branch, tuple) else self.branch
+        return {
+            "value": self.value,
+            "type": self.type,
+            "x": self.x,
+            "branch": branch,
+            "kind": self.kind,
+            "stable_after": self.stable_after,
+            "refined": self.bracket is None,
+            **({"bracket": list(self.bracket)} if self.bracket is not None else {}),
+        }
+
+
+# ---- the interface -------------------------------------------------------------------------------
+
+
+class Model(abc.ABC):
+    """The interface every model implements (see the module docstring). Subclasses are final."""
+
+    name: ClassVar[str]
+    description: ClassVar[str]
+    #: the parameter pytree: `Params(**values)` validates; `Params` defaults are `parameters` defaults
+    Params: ClassVar[type]
+    parameters: ClassVar[dict[str, Parameter]]
+    compute: ClassVar[tuple[str, ...]]
+    default_compute: ClassVar[tuple[str, ...]]
+    #: the model's own config keys (`hosejax.settings.Setting`)
+    settings: ClassVar[tuple] = ()
+    #: output variables by compute kind, as declared (names may hold `{axis}`: the fold axis)
+    variables: ClassVar[dict[str, tuple[Variable, ...]]] = {}
+    #: docs of the model's own dimensions
+    dims: ClassVar[dict[str, str]] = {}
+    #: kinds of figure `hosejax plot` can draw for the model's results (config `plot.kind`)
+    plot_kinds: ClassVar[tuple[str, ...]] = ()
+    #: a short config that runs quickly (the conformance tests and the docs use it)
+    example: ClassVar[str] = ""
+    #: the keys this model's settings add to every fingerprint (None for other models): only for
+    #: results written before the model interface, whose fingerprints hold them
+    legacy_semantic_keys: ClassVar[tuple[str, ...]] = ()
+
+    # -- parameters --------------------------------------------------------------------------------
+
+    @property
+    def defaults(self) -> dict[str, float]:
+        return {k: p.default for k, p in self.parameters.items()}
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.parameters)
+
+    def check(self, name: str, value) -> None:
+        """Raise `ParameterError` unless `value` is valid for parameter `name`."""
+        check_parameters(self.parameters, name, value)
+
+    def params(self, values: dict[str, float]):
+        """The parameter pytree of `values` (defaults for the ones left out), validated."""
+        unknown = sorted(set(values) - set(self.parameters))
+        if unknown:
+            raise ParameterError(
+                f"unknown parameter(s) {', '.join(map(repr, unknown))}; "
+                f"the parameters are: {', '.join(self.parameters)}"
+            )
+        return self.Params(**{**self.defaults, **values})
+
+    # -- configs -----------------------------------------------------------------------------------
+
+    def needs_grid(self, compute: tuple[str, ...]) -> bool:
+        """Whether a sweep computing `compute` must have at least one grid axis."""
+        return False
+
+    def check_config(self, reader, data: dict, settings: dict, axes, fixed: dict) -> dict:
+        """Rules across settings and axes (raise `reader.error(path, message)`); returns the settings,
+        possibly completed. The default accepts everything."""
+        return settings
+
+    def semantic(self, cfg) -> dict[str, Any]:
+        """What the model's settings contribute to a result's fingerprint (keys of their own)."""
+        return {}
+
+    # -- sweeps ------------------------------------------------------------------------------------
+
+    @abc.abstractmethod
+    def layout(self, cfg) -> ModelLayout:
+        """The model's coordinates and task groups for the sweep `cfg`."""
+
+    @abc.abstractmethod
+    def kernel(self, cfg, group: Group, task: int = 0) -> GroupKernel:
+        """The kernel of `group` (of task `task` for groups that vary per task)."""
+
+    def fixed_params(self, cfg):
+        """The fixed parameters of `cfg` as a pytree; swept ones hold their first value (replaced
+        per point inside the kernels)."""
+        values = dict(cfg.params)
+        for axis in cfg.axes:
+            values[axis.name] = float(axis.values[0])
+        return self.Params(**{k: values[k] for k in self.names})
+
+    # -- optional capabilities ---------------------------------------------------------------------
+
+    #: settings that `hosejax point`/`scan` take as flags (`--n-segments` for `n_segments`) and
+    #: that fits read from their config; their values reach the methods below as `options`
+    point_options: ClassVar[tuple] = ()
+    #: the model's keys in a fit config (`hosejax fit`), e.g. its structure (segment count)
+    fit_settings: ClassVar[tuple] = ()
+    #: samples along the axis that `hosejax scan` takes by default
+    scan_samples: ClassVar[int] = 2001
+
+    def check_fit(self, settings: dict) -> dict:
+        """Complete the settings read from a fit config (`fit_settings`)."""
+        return settings
+
+    def title(self, options: dict) -> str:
+        """What the model is, in a few words, for report headers (may name the options)."""
+        return self.description
+
+    def residual(self, options) -> Residual:
+        """The model's equations as residuals (`Residual`), if it has them. `options`: the model's
+        settings (a config, or a mapping of `point_options`)."""
+        raise NotImplementedError(f"model {self.name} declares no residual")
+
+    def equilibria(self, p, options) -> np.ndarray:
+        """Every equilibrium found at `p`: (k, dof) on the host, NaN rows for missing branches."""
+        raise NotImplementedError(f"model {self.name} has no equilibrium search")
+
+    def point(self, p, options) -> dict:
+        """The equilibria and their stability at the parameter point `p` (`hosejax point`), JSON."""
+        raise NotImplementedError(f"model {self.name} has no point report")
+
+    def format_point(self, report: dict) -> str:
+        """The point report as a table for a terminal."""
+        raise NotImplementedError(f"model {self.name} has no point report")
+
+    def scan(self, p, axis: str, start: float, stop: float, num: int, options) -> list[Event]:
+        """Bifurcation events (`Event`) along one parameter axis (`hosejax scan`)."""
+        raise NotImplementedError(f"model {self.name} has no scan")
+
+    def event_scan(self, p, axis: str, start: float, stop: float, options) -> list[Event]:
+        """The events the fits continue from (by default `scan` with `scan_samples`)."""
+        return self.scan(p, axis, start, stop, self.scan_samples, options)
+
+    def describe_options(self, options) -> dict:
+        """The options that identify the model's structure in reports (e.g. the segment count)."""
+        return {}
+
+    def critical_flows(self, values: dict, options) -> dict:
+        """Every stability crossing of the straight state along the flow speed (`hosejax flutter`)."""
+        raise NotImplementedError(f"model {self.name} has no critical-flow search")
+
+    def plot(self, result, spec, outdir) -> list | None:
+        """Draw the model's own figures of `result` into `outdir` (PNG paths), or None to leave it to
+        the generic plots (which read the declared dimensions)."""
+        return None
+
+    def offers(self, capability: str) -> bool:
+        """Whether the model overrides `capability` (a method name of this interface)."""
+        mine = getattr(type(self), capability, None)
+        base = getattr(Model, capability, None)
+        return mine is not None and mine is not base
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"

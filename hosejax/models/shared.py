@@ -1,0 +1,189 @@
+"""Building blocks that several models' sweeps share: the grid, fold-line and trajectory task groups,
+their inputs, and the trajectory kernel of a model with a first-order field. Model-free: every function
+takes what it needs from the model that calls it."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import jax
+import numpy as np
+
+from hosejax.integrate import trajectories
+from hosejax.model import Coordinate, Group, GroupKernel, Variable
+from hosejax.grid import points, points_at
+
+__all__ = [
+    "with_values",
+    "grid_group",
+    "grid_kernel",
+    "fold_group",
+    "fold_samples",
+    "fold_inputs",
+    "fold_coordinate",
+    "trajectory_group",
+    "trajectory_variables",
+    "trajectory_layout",
+    "trajectory_kernel",
+]
+
+F8, I1, I4 = np.dtype("f8"), np.dtype("i1"), np.dtype("i4")
+
+
+def with_values(p, names, values):
+    """`p` with the fields `names` replaced by `values[i]` (traced inside kernels: no validation)."""
+    return dataclasses.replace(p, **{n: values[i] for i, n in enumerate(names)})
+
+
+# ---- grid points -----------------------------------------------------------------------------------
+
+
+def grid_group(cfg, variables, single_device: bool = False) -> Group:
+    """One task per `cfg.chunk` grid points."""
+    return Group(
+        "grid",
+        cfg.axis_names,
+        cfg.shape,
+        tuple(variables),
+        min(cfg.chunk, cfg.size),
+        "points",
+        single_device=single_device,
+    )
+
+
+def grid_kernel(cfg, fn: Callable, fixed) -> GroupKernel:
+    """A grid group's kernel: `fn(points (B, n_axes), fixed)`, rows from the grid in C order."""
+    values = [a.values for a in cfg.axes]
+    return GroupKernel(fn, (fixed,), lambda a, b: points(values, a, b))
+
+
+# ---- lines along the fold axis ---------------------------------------------------------------------
+
+
+def fold_group(cfg, variables) -> Group:
+    """One task per line along the fold axis (a point of the other axes), `chunk / fold_samples` lines
+    per call."""
+    others = tuple(a for a in cfg.axes if a.name != cfg.fold_axis)
+    lines = int(np.prod([a.num for a in others], dtype=np.int64))
+    per = max(1, min(lines, cfg.chunk // cfg.fold_samples))
+    return Group(
+        "folds",
+        tuple(a.name for a in others),
+        tuple(a.num for a in others),
+        tuple(variables),
+        per,
+        f"lines along {cfg.fold_axis}",
+    )
+
+
+def fold_samples(cfg) -> np.ndarray:
+    """The values of the fold axis on which folds are bracketed (then refined)."""
+    axis = next(a for a in cfg.axes if a.name == cfg.fold_axis)
+    lo, hi = float(axis.values[0]), float(axis.values[-1])
+    if axis.spacing == "log":
+        s = np.geomspace(lo, hi, cfg.fold_samples)
+    else:
+        s = np.linspace(lo, hi, cfg.fold_samples)
+    s[0], s[-1] = lo, hi
+    return s
+
+
+def fold_inputs(cfg) -> Callable[[int, int], np.ndarray]:
+    others = [a.values for a in cfg.axes if a.name != cfg.fold_axis]
+    return lambda a, b: points(others, a, b)
+
+
+def fold_coordinate(cfg, doc: str) -> Coordinate:
+    return Coordinate("fold", np.arange(cfg.max_folds, dtype=np.int32), {"long_name": doc})
+
+
+# ---- trajectories ----------------------------------------------------------------------------------
+
+
+def trajectory_variables(x_long_name: str, state_dims: tuple[str, ...] = ()) -> tuple[Variable, ...]:
+    """The variables of a trajectory ensemble (`state_dims`: the dof dimension of a many-dof model)."""
+    return (
+        Variable("traj_x", ("time", *state_dims), F8, x_long_name),
+        Variable("traj_xdot", ("time", *state_dims), F8, "dx/dtau; NaN after the solve stopped"),
+        Variable(
+            "traj_status",
+            (),
+            I1,
+            "0 ok, 1 diverged (|x| > bound), 2 singular (A + 1 + beta Z x reached 0), 3 step limit, 4 failed",
+        ),
+        Variable(
+            "traj_settled_branch",
+            (),
+            I1,
+            "branch of the equilibrium the trajectory settled on by t1, -1 if none",
+        ),
+        Variable(
+            "traj_t_end", (), F8, "time at which the solve stopped (t1 if it did not)"
+        ),
+    )
+
+
+def trajectory_group(cfg, variables, single_device: bool = False) -> Group:
+    """One task per `trajectories.chunk` (grid point, initial condition) pairs."""
+    shape = (*cfg.shape, cfg.trajectories.n_ic)
+    total = int(np.prod(shape, dtype=np.int64))
+    return Group(
+        "traj",
+        (*cfg.axis_names, "ic"),
+        shape,
+        tuple(variables),
+        min(cfg.trajectories.chunk, total),
+        "trajectories",
+        single_device=single_device,
+    )
+
+
+def trajectory_layout(cfg, time_long_name: str = "time tau = t/T of (3.38)"):
+    """The coordinates (time, ic) and fixed variables (x0, xdot0) of a trajectory ensemble."""
+    tr = cfg.trajectories
+    coords = (
+        Coordinate(
+            "time", np.asarray(tr.saveat, np.float64), {"long_name": time_long_name, "units": "1"}
+        ),
+        Coordinate(
+            "ic",
+            np.arange(tr.n_ic, dtype=np.int32),
+            {"long_name": "initial condition (x0 outer, xdot0 inner)"},
+        ),
+    )
+    x0, v0 = tr.initial_conditions()
+    statics = (
+        ("x0", ("ic",), x0, {"long_name": "initial displacement x(t0)"}),
+        ("xdot0", ("ic",), v0, {"long_name": "initial velocity dx/dtau(t0)"}),
+    )
+    return coords, statics
+
+
+def trajectory_kernel(cfg, system: trajectories.System, fixed, squeeze: bool) -> GroupKernel:
+    """The kernel of a trajectory group: inputs = (*axis values, x0, xdot0) per trajectory; every dof
+    starts at x0 with velocity xdot0. `squeeze` drops the dof axis of a one-dof model."""
+    names = cfg.axis_names
+    settings = trajectories.Settings.from_spec(cfg.trajectories)
+    n, d = len(names), system.dof
+    import jax.numpy as jnp
+
+    def one(row, fixed):
+        p = with_values(fixed, names, row[:n])
+        out = trajectories.solve_system(
+            system, jnp.full(d, row[n]), jnp.full(d, row[n + 1]), p, settings
+        )
+        if squeeze:
+            out = {**out, "x": out["x"][:, 0], "xdot": out["xdot"][:, 0]}
+        return {f"traj_{k}": v for k, v in out.items()}
+
+    axes_values = [a.values for a in cfg.axes]
+    x0, v0 = cfg.trajectories.initial_conditions()
+
+    def inputs(a, b):
+        idx = np.arange(a, b)
+        point, ic = np.divmod(idx, len(x0))
+        grid = points_at(axes_values, point)
+        return np.concatenate([grid, x0[ic, None], v0[ic, None]], axis=1)
+
+    return GroupKernel(jax.vmap(one, in_axes=(0, None)), (fixed,), inputs)

@@ -9,7 +9,7 @@ CONFIGS := $(sort $(wildcard configs/fig1_*.yaml)) $(sort $(wildcard configs/fig
            configs/mpoint_refinement.yaml configs/flutter_map.yaml \
            configs/flutter_limit_cycle.yaml
 
-.PHONY: run test bench lint clean
+.PHONY: run test bench lint docs tutorials clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -54,6 +54,14 @@ test: $(STAMP)
 ## Benchmarks: hosejax side by side with numpy/scipy; JSON records in benchmarks/results/.
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py
+
+## The documentation site (MkDocs, offline): docs/ -> site/; open site/index.html.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
+## Every tutorial's ```sh blocks, run as written after the main job (docs/tutorials/*.md).
+tutorials: run
+	HOSEJAX_TUTORIALS=1 $(BIN)/python -m pytest tests/test_tutorials.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check hosejax tests benchmarks

@@ -1,3 +1,5 @@
+"""`python -m hosejax`: the `hosejax` command (`hosejax.cli.main`)."""
+
 import sys
 
 from hosejax.cli import main

@@ -138,7 +138,7 @@ def _free(ctx, info, data) -> tuple[Free, ...]:
                 f"must lie strictly inside (min, max), got {init:g} in [{lo}, {hi}]",
             )
         # a parameter that must be > 0 (or >= 0) is kept there even without a min
-        bound = info.parameters[name][3]
+        bound = info.parameters[name].lower
         if lo is None and bound is not None and math.isfinite(bound):
             lo = bound
         out.append(Free(name, init, lo, hi))

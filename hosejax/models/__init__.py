@@ -5,6 +5,7 @@ each. The engine, the command line, the fits, the store, the docs and the plots 
 from __future__ import annotations
 
 from hosejax.model import Model
+from hosejax.models.duffing.model import Duffing
 from hosejax.models.mpoint.model import MPoint
 from hosejax.models.pipes.model import ArticulatedPipe, ContinuumPipe
 from hosejax.models.tube3.model import Tube3
@@ -22,6 +23,7 @@ MODELS: dict[str, Model] = {
         Circle(),
         ArticulatedPipe(),
         ContinuumPipe(),
+        Duffing(),
     )
 }
 

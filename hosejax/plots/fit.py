@@ -43,14 +43,22 @@ def _measured(record: dict, source: Path):
     return header, values
 
 
-def _tube3_curves(record: dict, column: str, lo: float, hi: float):
-    from hosejax.models.tube3 import equations as tube3
-    from hosejax.models.tube3.params import Tube3Params
+def _model_curves(record: dict, column: str, lo: float, hi: float):
+    """Every equilibrium branch of the fitted model along `column` (a one-dof model)."""
+    from hosejax.models import MODELS
 
+    model = MODELS[record["model"]]
     grid = np.linspace(lo, hi, 400)
     base = {**record["fixed"], **record["fitted"]}
-    p = Tube3Params(**{**base, column: grid}).broadcast()
-    return grid, np.asarray(tube3.analyze_batch(p).x)  # (n, branch)
+    rows = [model.equilibria(model.params({**base, column: float(v)}), record)[:, 0] for v in grid]
+    return grid, np.asarray(rows)  # (n, branch)
+
+
+def _one_dof(record: dict) -> bool:
+    from hosejax.models import MODELS
+
+    model = MODELS.get(record["model"])
+    return model is not None and model.offers("equilibria") and model.residual(record).dof == 1
 
 
 def _data(record: dict, source: Path, stem: str, outdir: Path) -> Path:
@@ -67,8 +75,8 @@ def _data(record: dict, source: Path, stem: str, outdir: Path) -> Path:
         col = columns[0]
         c = values[:, header.index(col)]
         order = np.argsort(c)
-        if record["model"] == "tube3" and len(columns) == 1:
-            grid, curves = _tube3_curves(record, col, c.min(), c.max())
+        if len(columns) == 1 and _one_dof(record):
+            grid, curves = _model_curves(record, col, c.min(), c.max())
             for b in range(curves.shape[1]):
                 ax.plot(
                     grid,

@@ -280,7 +280,7 @@ trajectories: {t1: 0.5, saveat: {num: 3}, x0: {values: [0.0]}, xdot0: {values: [
 
         from hosejax.models.mpoint import equations as mpoint
 
-        m, search = self.structure(options), _get(options, "search")
+        m, search = self.structure(options), _get(options, "search") or Search()
         key = (m.n_segments, m.mu_closure, search)
         if key not in _ANALYZE:
             starts = jnp.asarray(search.start_points(m.dof))
@@ -323,4 +323,4 @@ def _get(options, key):
     """A setting from a config (attribute) or from a mapping of options."""
     if isinstance(options, dict):
         return options.get(key)
-    return getattr(options, key)
+    return getattr(options, key, None)

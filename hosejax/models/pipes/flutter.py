@@ -9,6 +9,14 @@ velocity u_cf is the first destabilizing crossing; later crossings are the resta
 (u_cf(β) jumps where they appear, e.g. near β ≈ 0.30, 0.69, 0.92 for γ = 0).
 
 A sample counts as stable when g ≤ `tol`·(1 + |λ|max) (at u = 0 an undamped pipe has g = 0 exactly).
+
+The search runs in JAX, in one jitted function per call (`hosejax.numerics.crossings`: the samples, every
+sign change located and bisected `_BISECTIONS` times, which reaches one ulp from any sample spacing, after
+which further steps change nothing; the sweep kernel `hosejax.models.pipes.kernels` does the same search).
+`eig` may be a JAX function of u (it is traced, and vmapped over the samples) or any function of a float
+returning a numpy array (e.g. LAPACK through numpy, or a jitted function wrapped in `np.asarray`): that is
+called from JAX through `jax.pure_callback`, so the eigenvalues, and hence the crossings, are those of
+`eig` itself.
 """
 
 from __future__ import annotations
@@ -16,7 +24,11 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
+import jax
+import jax.numpy as jnp
 import numpy as np
+
+from hosejax.numerics import crossings as _crossings
 
 __all__ = ["Crossing", "crossings", "critical_flow"]
 
@@ -32,11 +44,29 @@ class Crossing:
         return dataclasses.asdict(self)
 
 
+_BISECTIONS = 100
+
+
 def _growth(eig: Callable, u: float, tol: float):
-    lam = np.asarray(eig(u))
-    k = int(np.argmax(lam.real))
-    scale = 1.0 + float(np.max(np.abs(lam)))
-    return float(lam.real[k]) - tol * scale, lam[k]
+    """g(u) = max Re λ − tol·(1 + max |λ|) and the leading λ, for a JAX `eig` (see `_traced`)."""
+    lam = eig(u)
+    k = jnp.argmax(jnp.real(lam))
+    scale = 1.0 + jnp.max(jnp.abs(lam))
+    return jnp.real(lam)[k] - tol * scale, lam[k]
+
+
+def _traced(eig: Callable, u0: float) -> Callable:
+    """`eig` as a JAX function of u (complex eigenvalues): itself if it traces, else a pure_callback."""
+    try:
+        jax.eval_shape(lambda u: jnp.asarray(eig(u)), jax.ShapeDtypeStruct((), jnp.float64))
+    except Exception:  # numpy inside (a tracer cannot become an array): call it on the host
+        spec = jax.ShapeDtypeStruct(np.shape(eig(np.float64(u0))), jnp.complex128)
+
+        def host(u):
+            return np.asarray(eig(np.float64(u)), dtype=np.complex128)
+
+        return lambda u: jax.pure_callback(host, spec, u, vmap_method="sequential")
+    return lambda u: jnp.asarray(eig(u)).astype(jnp.complex128)
 
 
 def crossings(
@@ -48,27 +78,35 @@ def crossings(
 ) -> list[Crossing]:
     """Every stability crossing of `eig(u)` (the eigenvalues at flow velocity u) in [u_min, u_max]."""
     us = np.linspace(u_min, u_max, int(num))
-    g = np.array([_growth(eig, u, tol)[0] for u in us])
+    lam_of = _traced(eig, us[0])
+
+    def unstable_at(u):
+        return _growth(lam_of, u, tol)[0] > 0
+
+    @jax.jit
+    def search(us):
+        unstable = jax.vmap(unstable_at)(us)
+        found = _crossings.sign_changes(unstable, max_crossings=max(us.shape[0] - 1, 1))
+
+        def refine(i):
+            below = unstable[i]  # unstable below the crossing
+            lo, hi = _crossings.bisect(unstable_at, us[i], us[i + 1], _BISECTIONS, below)
+            # the eigenvalue that crosses: the leading one just on the unstable side
+            lam = _growth(lam_of, jnp.where(below, lo, hi), tol)[1]
+            return _crossings.midpoint(lo, hi), lam, below
+
+        def slot(i, valid):  # only the slots that hold a crossing are refined
+            empty = (jnp.float64(jnp.nan), jnp.complex128(jnp.nan), jnp.bool_(False))
+            return jax.lax.cond(valid, refine, lambda _: empty, i)
+
+        return jax.lax.map(lambda a: slot(*a), (found.index, found.valid)), found.count
+
+    (u, lam, below), count = jax.device_get(search(jnp.asarray(us)))
     out = []
-    for i in range(len(us) - 1):
-        if (g[i] > 0) == (g[i + 1] > 0):
-            continue
-        lo, hi = us[i], us[i + 1]
-        below_unstable = g[i] > 0
-        for _ in range(100):
-            mid = 0.5 * (lo + hi)
-            if mid in (lo, hi):
-                break
-            if (_growth(eig, mid, tol)[0] > 0) == below_unstable:
-                lo = mid
-            else:
-                hi = mid
-        # the eigenvalue that crosses: the leading one just on the unstable side
-        side = lo if below_unstable else hi
-        lam = _growth(eig, side, tol)[1]
-        omega = abs(float(lam.imag))
-        kind = "flutter" if omega > 1e-6 * (1.0 + abs(lam)) else "divergence"
-        out.append(Crossing(0.5 * (lo + hi), kind, omega, not below_unstable))
+    for n in range(int(count)):
+        omega = abs(float(lam[n].imag))
+        kind = "flutter" if omega > 1e-6 * (1.0 + abs(lam[n])) else "divergence"
+        out.append(Crossing(float(u[n]), kind, omega, not bool(below[n])))
     return out
 
 

@@ -191,3 +191,19 @@ critical_flow: {u_max: 12, samples: 24}
         n = cfg.n_modes
         return lambda par: cantilever.polynomial_matrices(par, n)
 
+
+
+def _declare(model_cls) -> dict:
+    """The output variables by compute kind, as the kernels declare them."""
+    import types
+
+    from hosejax.models.pipes import kernels
+
+    return {
+        kind: kernels.variables(types.SimpleNamespace(compute=(kind,)))
+        for kind in model_cls.compute
+    }
+
+
+ArticulatedPipe.variables = _declare(ArticulatedPipe)
+ContinuumPipe.variables = _declare(ContinuumPipe)

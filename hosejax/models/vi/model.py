@@ -194,3 +194,15 @@ grid:
   L: {values: [0.0, 0.5]}
 integrate: {h: 0.1, steps: 20, schemes: [polar, euler, rk4, del, midpoint, trapezoid]}
 """
+
+
+def _declare(model_cls) -> dict:
+    import types
+
+    from hosejax.models.vi import kernels
+
+    return {"integrate": kernels.variables(types.SimpleNamespace(model=model_cls.name))}
+
+
+Oscillator.variables = _declare(Oscillator)
+Circle.variables = _declare(Circle)

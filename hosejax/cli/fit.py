@@ -1,0 +1,52 @@
+"""`hosejax fit`: fit parameters by gradients through the solvers, written as YAML."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from hosejax.cli.common import EXIT_FAILURE, UsageError
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    fit = sub.add_parser(
+        "fit",
+        help="fit parameters: put a fold or stability threshold at a value, or match measured data",
+        description="Fit the free parameters of a YAML fit config (see configs/fit_*.yaml and the "
+        "README) by gradients through the solvers (implicit differentiation) and optax, and write "
+        "the fitted values, loss history and status as YAML. Exit 1 if the fit did not converge "
+        "(infeasible target, no convergence); the output says why.",
+    )
+    fit.add_argument("config", metavar="CONFIG", help="the YAML fit config")
+    fit.add_argument("--out", metavar="PATH", help="the output YAML (default: the config's output)")
+    fit.add_argument("--force", action="store_true", help="replace an existing output")
+    fit.add_argument("--quiet", action="store_true", help="no progress line")
+    fit.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from hosejax.inverse.config import load_fit
+    from hosejax.inverse.fit import run_fit, write_fit
+
+    cfg = load_fit(args.config)
+    out = Path(args.out) if args.out else cfg.output
+    if out.suffix not in (".yaml", ".yml"):
+        raise UsageError(f"--out {out}: give a file name ending in .yaml")
+    if out.exists() and not args.force:
+        raise UsageError(f"{out} exists; use --force to replace it, or choose another --out")
+    result = run_fit(cfg, progress=not args.quiet and sys.stderr.isatty())  # FitError: a UserError
+    write_fit(cfg, result, out)
+    if result.status != "converged":
+        print(f"hosejax: fit {result.status}: {result.message}; wrote {out}", file=sys.stderr)
+        return EXIT_FAILURE
+    unc = ""
+    if result.uncertainty:
+        unc = " (± " + ", ".join(f"{k} {v:.3g}" for k, v in result.uncertainty.items()) + ", 1σ)"
+    values = ", ".join(f"{k} = {v:.12g}" for k, v in result.fitted.items())
+    print(
+        f"fit converged in {result.steps} steps ({result.elapsed_s:.1f} s): {values}{unc}; wrote "
+        f"{out} (plot it with: hosejax plot {out})"
+    )
+    return 0

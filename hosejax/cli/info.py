@@ -1,0 +1,80 @@
+"""`hosejax info`: axes, variables, status and provenance of a result (or a snapshot/Koopman file)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    info = sub.add_parser(
+        "info",
+        help="axes, variables, status and provenance of a sweep result",
+        description="Describe a sweep result: its axes, variables, completeness and provenance.",
+    )
+    info.add_argument("result", metavar="RESULT.h5")
+    info.set_defaults(run=run)
+
+
+def _info_other(path: Path) -> bool:
+    """`info` for the snapshot and Koopman files (not sweep results); False if it is neither."""
+    import h5py
+
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        return False
+    with f:
+        kind = f.attrs.get("hosejax_kind")
+        if kind not in ("snapshots", "koopman"):
+            return False
+        print(f"{path}: hosejax {kind} file")
+        for key in sorted(f.attrs):
+            value = f.attrs[key]
+            text = " | ".join(map(str, value)) if isinstance(value, np.ndarray) else str(value)
+            if text:
+                print(f"  {key}: {text}")
+        print("  variables:")
+        for name, d in f.items():
+            dims = [dim[0].name.lstrip("/") if len(dim) else "?" for dim in d.dims]
+            print(f"    {name:<16} ({', '.join(dims)}) {d.dtype}")
+    return True
+
+
+def run(args) -> int:
+    from hosejax.sweep.store import open_result
+
+    if Path(args.result).exists() and _info_other(Path(args.result)):
+        return 0
+    with open_result(args.result) as r:
+        a = r.attrs
+        done, total = r.tasks
+        state = (
+            "complete"
+            if r.complete
+            else f"INCOMPLETE ({done} of {total} chunks written; resume it)"
+        )
+        print(f"{r.path}: {state}")
+        print(f"  name {a.get('name')}, model {a.get('model')}, computed: {a.get('compute')}")
+        if a.get("description"):
+            print(f"  {a['description']}")
+        print("  axes:")
+        for name in r.axes:
+            v = r.axis(name)
+            print(f"    {name:<6} {len(v):>7} values, {r.spacing(name)} {v[0]:g} ... {v[-1]:g}")
+        print(f"  fixed parameters: {', '.join(f'{k}={v:g}' for k, v in r.params().items())}")
+        print("  variables:")
+        for name, d in r.variables.items():
+            print(f"    {name:<16} ({', '.join(r.dims(name))}) {d.dtype}")
+        print(
+            f"  provenance: hosejax {a.get('hosejax_version')}, jax {a.get('jax_version')}, "
+            f"devices {a.get('devices')}, git {a.get('git_commit', 'unknown')}, created {a.get('created')}"
+        )
+        print(
+            f"  timing: {float(a.get('elapsed_s', 0)):.2f} s elapsed, compile {float(a.get('compile_s', 0)):.2f} s, "
+            f"{float(a.get('points_per_s', 0)):,.0f} points/s"
+        )
+    return 0

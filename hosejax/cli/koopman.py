@@ -1,0 +1,95 @@
+"""`hosejax koopman`: Koopman modes and frequencies (DMD) of a snapshot file, batched over trials."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from hosejax.cli.common import UsageError, number
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    ko = sub.add_parser(
+        "koopman",
+        help="Koopman modes and frequencies (DMD) of a snapshot file, batched over trials",
+        description="Koopman/DMD analysis of every trial of a snapshot file in one vmapped kernel: "
+        "the thesis's companion-matrix Arnoldi method (5.13)-(5.22), SVD-based DMD or exact DMD.",
+    )
+    ko.add_argument("snapshots", metavar="SNAPSHOTS.h5")
+    ko.add_argument(
+        "--method", choices=("companion", "svd", "exact"), default="svd", help="default svd"
+    )
+    ko.add_argument(
+        "--rank",
+        default=None,
+        metavar="R|auto",
+        help="truncation rank, or auto (Gavish-Donoho optimal hard threshold)",
+    )
+    ko.add_argument(
+        "--energy",
+        type=number,
+        default=None,
+        metavar="F",
+        help="keep the singular values holding this fraction of the energy",
+    )
+    ko.add_argument(
+        "--out", default=None, metavar="FILE", help="default koopman.h5 beside the snapshots"
+    )
+    ko.add_argument("--force", action="store_true", help="replace an existing output file")
+    ko.set_defaults(run=run)
+
+
+def _dmd_settings(args):
+    from hosejax.koopman.dmd import DMDSettings
+
+    rank, auto = None, False
+    if args.rank is not None:
+        if args.rank == "auto":
+            auto = True
+        else:
+            try:
+                rank = int(args.rank)
+            except ValueError:
+                raise UsageError(
+                    f"--rank expects a whole number or 'auto', got {args.rank!r}"
+                ) from None
+    if args.rank is not None and args.energy is not None:
+        raise UsageError("give --rank or --energy, not both")
+    try:
+        return DMDSettings(method=args.method, rank=rank, energy=args.energy, auto=auto)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
+def run(args) -> int:
+    from hosejax.h5files import check_output
+    from hosejax.koopman.files import analyse, write_koopman
+    from hosejax.plots.koopman import leading_modes
+
+    settings = _dmd_settings(args)
+    out = Path(args.out) if args.out else Path(args.snapshots).with_name("koopman.h5")
+    check_output(out, args.force, "Koopman")
+    a = analyse(Path(args.snapshots), settings)
+    write_koopman(out, a, settings, force=args.force)
+    for ws in a["warnings"]:
+        for w in ws:
+            print(f"hosejax: warning: {w}", file=sys.stderr)
+    print(
+        f"{settings.method} DMD of {a['source']} (dt = {a['dt']:g} s, Nyquist {0.5 / a['dt']:g} Hz):"
+    )
+    for t in range(a["eigenvalues"].shape[0]):
+        eig, norms = a["eigenvalues"][t], a["mode_norms"][t]
+        mean = int(a["mean_mode"][t])
+        print(
+            f"  trial {t}: rank {int(a['rank'][t])}, condition number {float(a['cond'][t]):.3g}, "
+            f"mean mode {mean} (lambda = {eig[mean].real:.6f}{eig[mean].imag:+.6f}i)"
+        )
+        for j in leading_modes(eig, norms, mean):
+            print(
+                f"    mode {j:>3}: |lambda| {abs(eig[j]):.6f}, omega {abs(a['omega'][t][j]):.6g} rad/s "
+                f"= {abs(a['hz'][t][j]):.6g} Hz, growth {a['growth'][t][j]:+.3g} 1/s, norm {norms[j]:.4g}"
+            )
+    print(f"wrote {out}; plot it with: hosejax plot {out}")
+    return 0

@@ -1,0 +1,148 @@
+"""`hosejax synth`: render a synthetic stereo experiment with known motion (a tube rotating rigidly
+with 1-3 nodes, Fig 5.7, or with --pipe the simulated articulated pipe flapping past u_cf)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from hosejax.cli.common import UsageError, count, number
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    sy = sub.add_parser(
+        "synth",
+        help="render a synthetic stereo experiment with known motion (for checking the pipeline)",
+        description="Render the two cameras' frames and rest frames of a hanging tube rotating rigidly "
+        "about the vertical with 1, 2 or 3 nodes (Fig 5.7), with camera noise and tilt, and write the "
+        "true centrelines beside them.",
+    )
+    sy.add_argument("--out", required=True, metavar="DIR", help="folder to create")
+    sy.add_argument("--frames", type=count, default=None, metavar="N",
+                    help="default 69 (as §5.5.2); 120 --pipe")
+    sy.add_argument("--dt", type=number, default=None, metavar="SECONDS",
+                    help="default 1; 0.025 with --pipe")
+    sy.add_argument("--omega", type=number, default=0.5, metavar="RAD_PER_S",
+                    help="rotation rate (default 0.5 rad/s)")
+    sy.add_argument("--nodes", type=count, default=1, metavar="K", help="1, 2 or 3 (default 1)")
+    sy.add_argument("--amplitude", type=number, default=20.0, metavar="PX",
+                    help="largest deflection (default 20 px)")
+    sy.add_argument("--second-omega", type=number, default=None, metavar="RAD_PER_S",
+                    help="add a second rotating mode at this rate")
+    sy.add_argument("--second-nodes", type=count, default=2, metavar="K",
+                    help="its nodes (default 2)")
+    sy.add_argument("--second-amplitude", type=number, default=8.0, metavar="PX",
+                    help="its size (default 8 px)")
+    sy.add_argument("--noise", type=number, default=0.0, metavar="SIGMA",
+                    help="camera noise, grey levels (default 0)")
+    sy.add_argument("--angle", type=number, default=30.0, metavar="DEG",
+                    help="angle between the cameras")
+    sy.add_argument("--tilt", type=number, default=0.0, metavar="DEG",
+                    help="camera tilt (default 0)")
+    sy.add_argument("--seed", type=count, default=0, metavar="N", help="noise seed")
+    sy.add_argument("--force", action="store_true", help="replace an existing folder")
+    pipe = sy.add_argument_group(
+        "the flapping pipe (--pipe): film the articulated pipe's nonlinear motion past u_cf instead"
+    )
+    pipe.add_argument("--pipe", action="store_true", help="render the simulated flapping pipe")
+    pipe.add_argument("--u", type=number, default=5.4, help="flow velocity (default 5.4)")
+    pipe.add_argument("--beta", type=number, default=0.2, help="mass ratio (default 0.2)")
+    pipe.add_argument("--gamma", type=number, default=0.0, help="gravity (default 0)")
+    pipe.add_argument("--joints", type=count, default=4, help="joints N (default 4)")
+    pipe.add_argument("--settle", type=number, default=200.0,
+                      help="time run before filming (default 200)")
+    sy.set_defaults(run=run)
+
+
+def _check(frames: int, dt: float, noise: float, unit: str = "") -> None:
+    if frames < 3:
+        raise UsageError(f"--frames must be at least 3, got {frames}")
+    if not dt > 0:
+        raise UsageError(f"--dt must be > 0{unit}, got {dt}")
+    if noise < 0:
+        raise UsageError(f"--noise must be >= 0, got {noise}")
+
+
+def _film(truth, args):
+    """Render the true centrelines with the two cameras and write the experiment folder."""
+    from hosejax.camera import synth
+
+    rendered = synth.render(
+        truth["x"],
+        truth["y"],
+        angle_deg=args.angle,
+        noise=args.noise,
+        tilt_deg=args.tilt,
+        seed=args.seed,
+    )
+    return synth.write_experiment(Path(args.out), rendered, truth, overwrite=args.force)
+
+
+def _next_step(out: Path, dt: float, angle: float) -> str:
+    return (
+        f"  next: hosejax track --left {out}/left --right {out}/right --rest-left {out}/rest_left.png "
+        f"--rest-right {out}/rest_right.png --dt {dt:g} --angle {angle:g} --out {out}/snapshots.h5"
+    )
+
+
+def run(args) -> int:
+    if args.pipe:
+        return _pipe(args)
+    from hosejax.camera import synth
+
+    dt = 1.0 if args.dt is None else args.dt
+    frames = 69 if args.frames is None else args.frames
+    if args.nodes not in (1, 2, 3):
+        raise UsageError(f"--nodes must be 1, 2 or 3 (Fig 5.7), got {args.nodes}")
+    _check(frames, dt, args.noise, " seconds")
+    second = None
+    if args.second_omega is not None:
+        second = dict(
+            omega=args.second_omega, nodes=args.second_nodes, amplitude=args.second_amplitude
+        )
+    truth = synth.rigid_rotation(
+        n_frames=frames,
+        dt=dt,
+        omega=args.omega,
+        nodes=args.nodes,
+        amplitude=args.amplitude,
+        second_mode=second,
+    )
+    paths = _film(truth, args)
+    out = Path(args.out)
+    print(
+        f"wrote {frames} stereo frames of a tube rotating at {args.omega:g} rad/s "
+        f"({args.omega / (2 * math.pi):.4g} Hz; Nyquist {0.5 / dt:g} Hz), {args.nodes} node(s)"
+        + (
+            f", plus a {args.second_nodes}-node mode at {args.second_omega:g} rad/s"
+            if second is not None
+            else ""
+        )
+        + f", into {out}/"
+    )
+    print(f"  true centrelines: {paths.get('truth', out / 'truth.npz')}")
+    print(_next_step(out, dt, args.angle))
+    return 0
+
+
+def _pipe(args) -> int:
+    """`--pipe`: film the simulated articulated pipe flapping past its flutter boundary."""
+    from hosejax.models.pipes.report import flapping
+
+    dt = 0.025 if args.dt is None else args.dt
+    frames = 120 if args.frames is None else args.frames
+    _check(frames, dt, args.noise)
+    run_ = flapping(args.u, args.beta, args.gamma, args.joints, frames, dt, args.settle)
+    truth, onset = run_["truth"], run_["onset"]
+    _film(truth, args)
+    out = Path(args.out)
+    print(
+        f"wrote {frames} stereo frames of the articulated pipe ({args.joints} joints, beta={args.beta:g}, "
+        f"gamma={args.gamma:g}) flapping at u = {args.u:g} (u_cf = {onset.u:.6g}): its frequency is "
+        f"{truth['omega']:.6g} rad per time unit (linear flutter: {onset.omega:.6g}), amplitude "
+        f"{truth['amplitude']:.3g} px, into {out}/"
+    )
+    print(_next_step(out, dt, args.angle))
+    return 0

@@ -304,7 +304,9 @@ class Setting:
         return "mapping"
 
 
-def read_settings(reader: Reader, data: dict, settings: tuple[Setting, ...], compute) -> dict:
+def read_settings(
+    reader: Reader, data: dict, settings: tuple[Setting, ...], compute, owner: str = ""
+) -> dict:
     """The values of a model's declared top-level settings in `data`, defaults filled in.
 
     A block that belongs to a compute kind (`when`) is read only when that kind is computed; given
@@ -319,7 +321,8 @@ def read_settings(reader: Reader, data: dict, settings: tuple[Setting, ...], com
         if s.key in data:
             values[s.key] = s.read(reader, (s.key,), data[s.key], values)
         elif s.default is REQUIRED:
-            raise reader.error((), f"missing required key {s.key!r} ({s.doc})")
+            need = f"model {owner} needs {s.key}" if owner else f"missing required key {s.key!r}"
+            raise reader.error((), f"{need} ({s.describe_type()}: {s.doc})")
         elif s.kind == "block":
             values[s.key] = s.read(reader, (s.key,), None, values)
         else:

@@ -36,7 +36,11 @@ def _parameter_help(models, name: str) -> str:
     first = next(m for m in models if name in m.parameters)
     p = first.parameters[name]
     defaults = {m.parameters[name].default for m in models if name in m.parameters}
-    default = f"default {p.default:g}" if len(defaults) == 1 else f"default {p.default:g} for {first.name}"
+    default = (
+        f"default {p.default:g}"
+        if len(defaults) == 1
+        else f"default {p.default:g} for {first.name}"
+    )
     owners = _owners(models, lambda m: name in m.parameters)
     return f"{p.description} [{p.unit}], {p.valid} ({default}){owners}"
 
@@ -94,7 +98,8 @@ def add_model_flags(
             options.setdefault(s.key, s)
     if options:
         opts = parser.add_argument_group(
-            "model options", "Each for the models its help names; a left-out one takes the model's default."
+            "model options",
+            "Each for the models its help names; a left-out one takes the model's default.",
         )
         for key, setting in options.items():
             opts.add_argument(_flag(key), **_option_argument(setting))

@@ -28,7 +28,10 @@ def add_parser(sub) -> None:
         "--to", dest="stop", type=number, required=True, metavar="B", help="end of the range (> A)"
     )
     s.add_argument(
-        "--num", type=count, default=None, metavar="N",
+        "--num",
+        type=count,
+        default=None,
+        metavar="N",
         help=f"samples along the axis (default: the model's, {samples})",
     )
     flags.add_model_flags(s, models)

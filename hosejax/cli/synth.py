@@ -20,27 +20,53 @@ def add_parser(sub) -> None:
         "true centrelines beside them.",
     )
     sy.add_argument("--out", required=True, metavar="DIR", help="folder to create")
-    sy.add_argument("--frames", type=count, default=None, metavar="N",
-                    help="default 69 (as §5.5.2); 120 --pipe")
-    sy.add_argument("--dt", type=number, default=None, metavar="SECONDS",
-                    help="default 1; 0.025 with --pipe")
-    sy.add_argument("--omega", type=number, default=0.5, metavar="RAD_PER_S",
-                    help="rotation rate (default 0.5 rad/s)")
+    sy.add_argument(
+        "--frames", type=count, default=None, metavar="N", help="default 69 (as §5.5.2); 120 --pipe"
+    )
+    sy.add_argument(
+        "--dt", type=number, default=None, metavar="SECONDS", help="default 1; 0.025 with --pipe"
+    )
+    sy.add_argument(
+        "--omega",
+        type=number,
+        default=0.5,
+        metavar="RAD_PER_S",
+        help="rotation rate (default 0.5 rad/s)",
+    )
     sy.add_argument("--nodes", type=count, default=1, metavar="K", help="1, 2 or 3 (default 1)")
-    sy.add_argument("--amplitude", type=number, default=20.0, metavar="PX",
-                    help="largest deflection (default 20 px)")
-    sy.add_argument("--second-omega", type=number, default=None, metavar="RAD_PER_S",
-                    help="add a second rotating mode at this rate")
-    sy.add_argument("--second-nodes", type=count, default=2, metavar="K",
-                    help="its nodes (default 2)")
-    sy.add_argument("--second-amplitude", type=number, default=8.0, metavar="PX",
-                    help="its size (default 8 px)")
-    sy.add_argument("--noise", type=number, default=0.0, metavar="SIGMA",
-                    help="camera noise, grey levels (default 0)")
-    sy.add_argument("--angle", type=number, default=30.0, metavar="DEG",
-                    help="angle between the cameras")
-    sy.add_argument("--tilt", type=number, default=0.0, metavar="DEG",
-                    help="camera tilt (default 0)")
+    sy.add_argument(
+        "--amplitude",
+        type=number,
+        default=20.0,
+        metavar="PX",
+        help="largest deflection (default 20 px)",
+    )
+    sy.add_argument(
+        "--second-omega",
+        type=number,
+        default=None,
+        metavar="RAD_PER_S",
+        help="add a second rotating mode at this rate",
+    )
+    sy.add_argument(
+        "--second-nodes", type=count, default=2, metavar="K", help="its nodes (default 2)"
+    )
+    sy.add_argument(
+        "--second-amplitude", type=number, default=8.0, metavar="PX", help="its size (default 8 px)"
+    )
+    sy.add_argument(
+        "--noise",
+        type=number,
+        default=0.0,
+        metavar="SIGMA",
+        help="camera noise, grey levels (default 0)",
+    )
+    sy.add_argument(
+        "--angle", type=number, default=30.0, metavar="DEG", help="angle between the cameras"
+    )
+    sy.add_argument(
+        "--tilt", type=number, default=0.0, metavar="DEG", help="camera tilt (default 0)"
+    )
     sy.add_argument("--seed", type=count, default=0, metavar="N", help="noise seed")
     sy.add_argument("--force", action="store_true", help="replace an existing folder")
     pipe = sy.add_argument_group(
@@ -51,8 +77,9 @@ def add_parser(sub) -> None:
     pipe.add_argument("--beta", type=number, default=0.2, help="mass ratio (default 0.2)")
     pipe.add_argument("--gamma", type=number, default=0.0, help="gravity (default 0)")
     pipe.add_argument("--joints", type=count, default=4, help="joints N (default 4)")
-    pipe.add_argument("--settle", type=number, default=200.0,
-                      help="time run before filming (default 200)")
+    pipe.add_argument(
+        "--settle", type=number, default=200.0, help="time run before filming (default 200)"
+    )
     sy.set_defaults(run=run)
 
 

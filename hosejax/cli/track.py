@@ -18,32 +18,68 @@ def add_parser(sub) -> None:
         "stereo 3-D (5.3)-(5.5) and arc-length tracking (5.23)-(5.24), into an HDF5 snapshot file. "
         "Repeat the four folder/file options once per trial to put several trials in one file.",
     )
-    tr.add_argument("--left", action="append", required=True, metavar="DIR",
-                    help="left camera frames")
-    tr.add_argument("--right", action="append", required=True, metavar="DIR",
-                    help="right camera frames")
-    tr.add_argument("--rest-left", action="append", required=True, metavar="FILE",
-                    help="left camera rest frame")
-    tr.add_argument("--rest-right", action="append", required=True, metavar="FILE",
-                    help="right camera rest frame")
-    tr.add_argument("--dt", type=number, required=True, metavar="SECONDS",
-                    help="time between frames")
-    tr.add_argument("--angle", type=number, default=30.0, metavar="DEG",
-                    help="angle between the cameras (default 30)")
-    tr.add_argument("--points", type=count, default=100, metavar="N",
-                    help="points along the tube (default 100)")
-    tr.add_argument("--scale", type=number, default=None, metavar="L",
-                    help="length per pixel (default: stay in pixels)")
-    tr.add_argument("--threshold", type=number, default=None, metavar="V",
-                    help="intensity between background and tube (default: automatic, Otsu)")
-    tr.add_argument("--min-rows", type=count, default=None, metavar="K",
-                    help="a frame with fewer tube rows is an error (default: a tenth of the rows)")
     tr.add_argument(
-        "--refine", type=count, default=1, metavar="K",
+        "--left", action="append", required=True, metavar="DIR", help="left camera frames"
+    )
+    tr.add_argument(
+        "--right", action="append", required=True, metavar="DIR", help="right camera frames"
+    )
+    tr.add_argument(
+        "--rest-left", action="append", required=True, metavar="FILE", help="left camera rest frame"
+    )
+    tr.add_argument(
+        "--rest-right",
+        action="append",
+        required=True,
+        metavar="FILE",
+        help="right camera rest frame",
+    )
+    tr.add_argument(
+        "--dt", type=number, required=True, metavar="SECONDS", help="time between frames"
+    )
+    tr.add_argument(
+        "--angle",
+        type=number,
+        default=30.0,
+        metavar="DEG",
+        help="angle between the cameras (default 30)",
+    )
+    tr.add_argument(
+        "--points", type=count, default=100, metavar="N", help="points along the tube (default 100)"
+    )
+    tr.add_argument(
+        "--scale",
+        type=number,
+        default=None,
+        metavar="L",
+        help="length per pixel (default: stay in pixels)",
+    )
+    tr.add_argument(
+        "--threshold",
+        type=number,
+        default=None,
+        metavar="V",
+        help="intensity between background and tube (default: automatic, Otsu)",
+    )
+    tr.add_argument(
+        "--min-rows",
+        type=count,
+        default=None,
+        metavar="K",
+        help="a frame with fewer tube rows is an error (default: a tenth of the rows)",
+    )
+    tr.add_argument(
+        "--refine",
+        type=count,
+        default=1,
+        metavar="K",
         help="sub-pixel refinement passes of each row's centre (default 1; 0: the thesis's fit (5.1) alone)",
     )
     tr.add_argument(
-        "--smooth", type=number, default=2.0, metavar="ROWS",
+        "--smooth",
+        type=number,
+        default=2.0,
+        metavar="ROWS",
         help="Gaussian smoothing (rows) used only to measure the arc length (default 2; 0: (5.23) on the raw centreline)",
     )
     tr.add_argument("--out", default="snapshots.h5", metavar="FILE", help="default snapshots.h5")

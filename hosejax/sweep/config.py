@@ -305,7 +305,7 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         else Path("sweeps") / f"{name}.h5"
     )
     plot = _parse_plot(ctx, data, model)
-    settings = read_settings(ctx, data, model.settings, compute)
+    settings = read_settings(ctx, data, model.settings, compute, model.name)
     settings = model.check_config(ctx, data, settings, tuple(axes), fixed)
 
     axis_names = tuple(a.name for a in axes)

@@ -95,13 +95,15 @@ def _trajectories() -> dict:
         "rtol": _number("relative tolerance (default 1e-8)", exclusiveMinimum=0),
         "atol": _number("absolute tolerance (default 1e-8)", exclusiveMinimum=0),
         "solver": {"enum": list(SOLVERS), "default": "Tsit5", "description": "the ODE solver"},
-        "dt0": _number("fixed step (needed by the solvers without an error estimate)",
-                       exclusiveMinimum=0),
+        "dt0": _number(
+            "fixed step (needed by the solvers without an error estimate)", exclusiveMinimum=0
+        ),
         "max_steps": _whole(1, "most solver steps (default 16384)"),
         "diverge": _number("stop where |x| exceeds this (default 1e3)", exclusiveMinimum=0),
         "diverge_xdot": _number("stop where |x'| exceeds this (default 1e4)", exclusiveMinimum=0),
-        "singular_tol": _number("stop near a singular mass matrix (default 1e-3)",
-                                exclusiveMinimum=0),
+        "singular_tol": _number(
+            "stop near a singular mass matrix (default 1e-3)", exclusiveMinimum=0
+        ),
         "settle_tol": _number("counts as settled below this (default 1e-3)", exclusiveMinimum=0),
         "chunk": _whole(1, "trajectories per kernel call (default 1024)"),
     }
@@ -120,8 +122,11 @@ def _generic() -> dict[str, dict]:
     from hosejax.sweep import config
 
     known = {
-        "name": {"type": "string", "pattern": r"^[A-Za-z0-9_.-]+$",
-                 "description": "the sweep's name (default: the file's name)"},
+        "name": {
+            "type": "string",
+            "pattern": r"^[A-Za-z0-9_.-]+$",
+            "description": "the sweep's name (default: the file's name)",
+        },
         "description": {"type": "string", "description": "what the sweep is for"},
         "model": {
             "enum": list(MODELS),
@@ -139,7 +144,10 @@ def _generic() -> dict[str, dict]:
             "additionalProperties": _axis("an axis"),
         },
         "compute": _kinds("what to compute (default: the model's default kinds)"),
-        "fold_axis": {"type": "string", "description": "the grid axis the folds are looked for along"},
+        "fold_axis": {
+            "type": "string",
+            "description": "the grid axis the folds are looked for along",
+        },
         "fold_samples": _whole(2, f"samples per fold line (default {config.DEFAULT_FOLD_SAMPLES})"),
         "max_folds": _whole(1, f"size of the fold dimension (default {config.DEFAULT_MAX_FOLDS})"),
         "chunk": _whole(1, f"grid points per kernel call (default {config.DEFAULT_CHUNK})"),
@@ -195,9 +203,7 @@ def _model(model) -> dict:
             "properties": {n: _parameter(p) for n, p in model.parameters.items()},
         },
         "grid": {"propertyNames": {"enum": names}},
-        "compute": _kinds(
-            f"what to compute; default {list(model.default_compute)}", model.compute
-        ),
+        "compute": _kinds(f"what to compute; default {list(model.default_compute)}", model.compute),
         "fold_axis": {"enum": names},
         "plot": {"properties": {"kind": {"enum": list(config.plot_kinds(model))}}},
     }

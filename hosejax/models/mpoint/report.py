@@ -14,7 +14,13 @@ from hosejax.errors import UserError
 __all__ = ["OptionError", "from_options", "point", "format_point", "json_number"]
 
 #: the point options' defaults (as `MPoint.point_options` declares them)
-DEFAULTS = {"n_segments": None, "mu_closure": "uniform", "starts": 256, "box": 12.0, "max_roots": 64}
+DEFAULTS = {
+    "n_segments": None,
+    "mu_closure": "uniform",
+    "starts": 256,
+    "box": 12.0,
+    "max_roots": 64,
+}
 #: Halton starts need one prime base per dof (`hosejax.numerics.roots`)
 MAX_HALTON_DOF = 44
 

@@ -10,19 +10,21 @@ velocity u_cf is the first destabilizing crossing; later crossings are the resta
 
 A sample counts as stable when g ≤ `tol`·(1 + |λ|max) (at u = 0 an undamped pipe has g = 0 exactly).
 
-The search runs in JAX, in one jitted function per call (`hosejax.numerics.crossings`: the samples, every
-sign change located and bisected `_BISECTIONS` times, which reaches one ulp from any sample spacing, after
-which further steps change nothing; the sweep kernel `hosejax.models.pipes.kernels` does the same search).
-`eig` may be a JAX function of u (it is traced, and vmapped over the samples) or any function of a float
-returning a numpy array (e.g. LAPACK through numpy, or a jitted function wrapped in `np.asarray`): that is
-called from JAX through `jax.pure_callback`, so the eigenvalues, and hence the crossings, are those of
-`eig` itself.
+The search runs in JAX (`hosejax.numerics.crossings`, as the sweep kernel `hosejax.models.pipes.kernels`
+does it): one jitted function samples g, locates every sign change and bisects each `_BISECTIONS` times,
+which reaches one ulp from any sample spacing (further steps then change nothing, so the bracket is the
+same as bisecting until the midpoint rounds to an end). `eig` is the caller's function of a float
+returning the eigenvalues as an array (numpy's LAPACK, or a jitted JAX function): it is called from the
+compiled search through `jax.pure_callback`, so the eigenvalues are exactly those of `eig`, and the search
+compiles once per sample count and eigenvalue count, not once per call.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from collections.abc import Callable
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -45,28 +47,49 @@ class Crossing:
 
 
 _BISECTIONS = 100
+_EIGS: dict[int, Callable] = {}  # the `eig` of each running search, by token (see `_search`)
+_TOKENS = itertools.count()
 
 
 def _growth(eig: Callable, u: float, tol: float):
-    """g(u) = max Re λ − tol·(1 + max |λ|) and the leading λ, for a JAX `eig` (see `_traced`)."""
+    """g(u) = max Re λ − tol·(1 + max |λ|) and the leading λ; `eig` is a JAX function of u here."""
     lam = eig(u)
     k = jnp.argmax(jnp.real(lam))
     scale = 1.0 + jnp.max(jnp.abs(lam))
     return jnp.real(lam)[k] - tol * scale, lam[k]
 
 
-def _traced(eig: Callable, u0: float) -> Callable:
-    """`eig` as a JAX function of u (complex eigenvalues): itself if it traces, else a pure_callback."""
-    try:
-        jax.eval_shape(lambda u: jnp.asarray(eig(u)), jax.ShapeDtypeStruct((), jnp.float64))
-    except Exception:  # numpy inside (a tracer cannot become an array): call it on the host
-        spec = jax.ShapeDtypeStruct(np.shape(eig(np.float64(u0))), jnp.complex128)
+def _host_eig(token, u):
+    return np.asarray(_EIGS[int(token)](np.float64(u)), dtype=np.complex128)
 
-        def host(u):
-            return np.asarray(eig(np.float64(u)), dtype=np.complex128)
 
-        return lambda u: jax.pure_callback(host, spec, u, vmap_method="sequential")
-    return lambda u: jnp.asarray(eig(u)).astype(jnp.complex128)
+@partial(jax.jit, static_argnames="shape")
+def _search(us, tol, token, shape):
+    """Every crossing on the samples `us` (slots of one per bracket; u NaN where none): (u, λ, unstable
+    below) per slot and the count. `eig` is `_EIGS[token]`, returning `shape` eigenvalues."""
+    spec = jax.ShapeDtypeStruct(shape, jnp.complex128)
+
+    def lam_of(u):
+        return jax.pure_callback(_host_eig, spec, token, u, vmap_method="sequential")
+
+    def unstable_at(u):
+        return _growth(lam_of, u, tol)[0] > 0
+
+    unstable = jax.vmap(unstable_at)(us)
+    found = _crossings.sign_changes(unstable, max_crossings=max(us.shape[0] - 1, 1))
+
+    def refine(i):
+        below = unstable[i]  # unstable below the crossing
+        lo, hi = _crossings.bisect(unstable_at, us[i], us[i + 1], _BISECTIONS, below)
+        # the eigenvalue that crosses: the leading one just on the unstable side
+        lam = _growth(lam_of, jnp.where(below, lo, hi), tol)[1]
+        return _crossings.midpoint(lo, hi), lam, below
+
+    def slot(i, valid):  # only the slots that hold a crossing are refined
+        empty = (jnp.float64(jnp.nan), jnp.complex128(jnp.nan), jnp.bool_(False))
+        return jax.lax.cond(valid, refine, lambda _: empty, i)
+
+    return jax.lax.map(lambda a: slot(*a), (found.index, found.valid)), found.count
 
 
 def crossings(
@@ -78,30 +101,14 @@ def crossings(
 ) -> list[Crossing]:
     """Every stability crossing of `eig(u)` (the eigenvalues at flow velocity u) in [u_min, u_max]."""
     us = np.linspace(u_min, u_max, int(num))
-    lam_of = _traced(eig, us[0])
-
-    def unstable_at(u):
-        return _growth(lam_of, u, tol)[0] > 0
-
-    @jax.jit
-    def search(us):
-        unstable = jax.vmap(unstable_at)(us)
-        found = _crossings.sign_changes(unstable, max_crossings=max(us.shape[0] - 1, 1))
-
-        def refine(i):
-            below = unstable[i]  # unstable below the crossing
-            lo, hi = _crossings.bisect(unstable_at, us[i], us[i + 1], _BISECTIONS, below)
-            # the eigenvalue that crosses: the leading one just on the unstable side
-            lam = _growth(lam_of, jnp.where(below, lo, hi), tol)[1]
-            return _crossings.midpoint(lo, hi), lam, below
-
-        def slot(i, valid):  # only the slots that hold a crossing are refined
-            empty = (jnp.float64(jnp.nan), jnp.complex128(jnp.nan), jnp.bool_(False))
-            return jax.lax.cond(valid, refine, lambda _: empty, i)
-
-        return jax.lax.map(lambda a: slot(*a), (found.index, found.valid)), found.count
-
-    (u, lam, below), count = jax.device_get(search(jnp.asarray(us)))
+    shape = np.shape(eig(np.float64(us[0])))
+    token = next(_TOKENS)
+    _EIGS[token] = eig
+    try:
+        found = _search(jnp.asarray(us), jnp.float64(tol), jnp.int32(token), shape)
+        (u, lam, below), count = jax.device_get(found)
+    finally:
+        del _EIGS[token]
     out = []
     for n in range(int(count)):
         omega = abs(float(lam[n].imag))

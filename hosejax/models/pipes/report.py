@@ -30,8 +30,15 @@ __all__ = [
 FLOW = "u"
 ARTICULATED_OPTIONS = (
     Setting("joints", "whole", "articulated: joints N (default 16)", 16, minimum=1),
-    Setting("e", "number", "articulated: last tube's length / l, in (0, 1] (default 0.5)", 0.5,
-            minimum=0.0, exclusive=True, maximum=1.0),
+    Setting(
+        "e",
+        "number",
+        "articulated: last tube's length / l, in (0, 1] (default 0.5)",
+        0.5,
+        minimum=0.0,
+        exclusive=True,
+        maximum=1.0,
+    ),
 )
 CONTINUUM_OPTIONS = (
     Setting("modes", "whole", "continuum: Galerkin modes (default 14)", 14, minimum=2),
@@ -50,7 +57,9 @@ class OptionError(UserError, ValueError):
 def _kind(kind_or_model) -> tuple[str, str]:
     name = getattr(kind_or_model, "name", kind_or_model)
     if name not in _KINDS:
-        raise ValueError(f"no critical-flow search for {name!r}; the pipes are: {', '.join(_KINDS)}")
+        raise ValueError(
+            f"no critical-flow search for {name!r}; the pipes are: {', '.join(_KINDS)}"
+        )
     return name, _KINDS[name]
 
 
@@ -165,8 +174,9 @@ def format_critical_flows(record: dict) -> str:
     return "\n".join(lines)
 
 
-def flapping(u: float, beta: float, gamma: float, joints: int, frames: int, dt: float,
-             settle: float) -> dict:
+def flapping(
+    u: float, beta: float, gamma: float, joints: int, frames: int, dt: float, settle: float
+) -> dict:
     """The articulated pipe flapping at flow velocity `u` past its flutter boundary, as the cameras of
     `hosejax.camera.synth` see it: ``{"truth": the centrelines (`synth.flapping_pipe`), "onset": the
     flutter crossing (`flutter.Crossing`) below u}``.

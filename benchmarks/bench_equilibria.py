@@ -22,9 +22,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.sweep import kernels, runner
-from hosejax.sweep.config import parse_config
 from hosejax.grid import points as grid_points
+from hosejax.models import MODELS
+from hosejax.models.tube3 import kernels
+from hosejax.sweep import runner
+from hosejax.sweep.config import parse_config
 
 H, T, MU0, RHO, F1, ALPHA, BETA = 0.1, 1.0, 1.0, 11.0, 2.0, 1.0, 3.0
 
@@ -143,7 +145,7 @@ def run(quick: bool = False) -> dict:
     n = cfg.size
     pts = grid_points([a.values for a in cfg.axes], 0, n)
     u0, xi = pts[:, 0], pts[:, 1]
-    fixed = kernels.fixed_params(cfg)
+    fixed = MODELS[cfg.model].fixed_params(cfg)
     chunk = min(cfg.chunk, n)
     rows, results = [], {}
 

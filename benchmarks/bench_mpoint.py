@@ -29,9 +29,9 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.optimize import root
 
-from hosejax.numerics.roots import Search
 from hosejax.models.mpoint import equations as mpoint
 from hosejax.models.tube3.params import Tube3Params
+from hosejax.numerics.roots import Search
 
 N_SEGMENTS = 16
 MATCH_TOL = 1e-6

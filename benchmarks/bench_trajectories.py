@@ -17,8 +17,9 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from hosejax.models import MODELS
 from hosejax.models.tube3.params import Tube3Params
-from hosejax.sweep import kernels, runner
+from hosejax.sweep import runner, tasks
 from hosejax.sweep.config import parse_config
 
 TEXT = """\
@@ -46,9 +47,9 @@ def run(quick: bool = False) -> dict:
         else dict(n_u=10, n_xi=10, n_x=10, n_v=10, chunk=1000)
     )
     cfg = parse_config(TEXT.format(**sizes))
-    (group,) = kernels.groups(cfg)
+    (group,) = tasks.groups(cfg)
     n = group.size
-    gk = kernels.group_kernel(cfg, group)
+    gk = tasks.group_kernel(cfg, group)
     rows_all = gk.inputs(0, n)
     rows = []
     results = {}
@@ -97,7 +98,7 @@ def run(quick: bool = False) -> dict:
     subset = rng.choice(ok, size=min(len(ok), 300 if quick else 2000), replace=False)
     names = cfg.axis_names
     ts = cfg.trajectories.saveat
-    fixed = kernels.fixed_params(cfg).to_dict()
+    fixed = MODELS[cfg.model].fixed_params(cfg).to_dict()
     t0 = time.perf_counter()
     errs = []
     for i in subset:

@@ -20,7 +20,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.integrate import schemes, variational
+from hosejax.integrate import variational
+from hosejax.models.vi import discrete, schemes
 from hosejax.models.vi.oscillator import OscillatorParams
 
 BATCH = 1000
@@ -75,7 +76,7 @@ def run(quick: bool = False) -> dict:
     dt_a, out_a = _best(lambda: jax.block_until_ready(scheme(xa, xb)), repeat)
     final_a = np.asarray(out_a)[:, -1]
 
-    ld = variational.thesis_oscillator(p)
+    ld = discrete.thesis_oscillator(p)
     stepper = jax.jit(
         jax.vmap(lambda a, b: variational.integrate_pair(ld, a, b, H, n_steps, save_every=n_steps))
     )

@@ -93,7 +93,9 @@ class Parameter:
         with np.errstate(invalid="ignore"):
             if self.lower is not None:
                 low = (flat <= self.lower) if self.strict else (flat < self.lower)
-                checks.append((low, self.valid if self.upper is None else self.valid.split(" and ")[0]))
+                checks.append(
+                    (low, self.valid if self.upper is None else self.valid.split(" and ")[0])
+                )
             if self.upper is not None:
                 checks.append((flat > self.upper, f"<= {self.upper:g}"))
         for bad, rule in checks:
@@ -370,6 +372,10 @@ class Model(abc.ABC):
 
     def critical_flows(self, values: dict, options) -> dict:
         """Every stability crossing of the straight state along the flow speed (`hosejax flutter`)."""
+        raise NotImplementedError(f"model {self.name} has no critical-flow search")
+
+    def format_critical_flows(self, record: dict) -> str:
+        """The critical-flow record as lines for a terminal."""
         raise NotImplementedError(f"model {self.name} has no critical-flow search")
 
     def plot(self, result, spec, outdir) -> list | None:

@@ -68,19 +68,29 @@ def _variables_rows(model):
     for kind, variables in model.variables.items():
         for v in variables:
             flags = ", ".join(f"{k} {m}" for k, m in v.flags)
-            yield (f"`{v.name}`", kind, "(" + ", ".join(v.dims) + ")", str(v.dtype),
-                   v.units or "—", v.long_name + (f" (flags: {flags})" if flags else ""))
+            yield (
+                f"`{v.name}`",
+                kind,
+                "(" + ", ".join(v.dims) + ")",
+                str(v.dtype),
+                v.units or "—",
+                v.long_name + (f" (flags: {flags})" if flags else ""),
+            )
 
 
 def model_reference(name: str) -> str:
     """One model's parameters, settings, compute kinds, output variables, dimensions and example."""
     m = MODELS[name]
     out = [f"**`model: {name}`**: {m.description}.\n\n"]
-    out.append(_table(
-        ("parameter", "meaning", "unit", "valid", "default"),
-        ((f"`{p.name}`", p.description, p.unit, p.valid, f"{p.default:g}")
-         for p in m.parameters.values()),
-    ))
+    out.append(
+        _table(
+            ("parameter", "meaning", "unit", "valid", "default"),
+            (
+                (f"`{p.name}`", p.description, p.unit, p.valid, f"{p.default:g}")
+                for p in m.parameters.values()
+            ),
+        )
+    )
     compute = ", ".join(f"`{c}`" for c in m.compute)
     default = ", ".join(f"`{c}`" for c in m.default_compute)
     out.append(f"\nCompute kinds: {compute} (default {default}).\n")
@@ -88,17 +98,26 @@ def model_reference(name: str) -> str:
         out.append("\nSettings (top-level config keys of this model):\n\n")
         out.append(_table(("key", "type", "default", "meaning"), _settings_rows(m.settings)))
     if m.variables:
-        out.append("\nOutput variables, after the grid's dimensions (`{axis}` is the fold axis):\n\n")
-        out.append(_table(("variable", "compute", "dims", "dtype", "units", "meaning"),
-                          _variables_rows(m)))
+        out.append(
+            "\nOutput variables, after the grid's dimensions (`{axis}` is the fold axis):\n\n"
+        )
+        out.append(
+            _table(("variable", "compute", "dims", "dtype", "units", "meaning"), _variables_rows(m))
+        )
     if m.dims:
         out.append("\nDimensions:\n\n")
         out.append(_table(("dimension", "meaning"), ((f"`{d}`", t) for d, t in m.dims.items())))
     if m.point_options:
         out.append("\nOptions of `hosejax point`/`scan`:\n\n")
-        out.append(_table(("flag", "type", "default", "meaning"),
-                          ((f"`--{s.key.replace('_', '-')}`", s.describe_type(), _default(s), s.doc)
-                           for s in m.point_options)))
+        out.append(
+            _table(
+                ("flag", "type", "default", "meaning"),
+                (
+                    (f"`--{s.key.replace('_', '-')}`", s.describe_type(), _default(s), s.doc)
+                    for s in m.point_options
+                ),
+            )
+        )
     if m.example:
         out.append(f"\nA small config:\n\n```yaml\n{m.example}```\n")
     return "".join(out)
@@ -119,7 +138,7 @@ def format_reference() -> str:
     """The result file: generic layout, then each model's variables (from the declarations)."""
     out = [
         "A sweep result is a netCDF-4 compatible HDF5 file (`xarray.open_dataset(path, "
-        "engine=\"h5netcdf\")`): one coordinate per swept axis (named after the parameter, with "
+        'engine="h5netcdf")`): one coordinate per swept axis (named after the parameter, with '
         "`long_name`, `units`, `spacing`), the model's own dimensions as coordinates, the data "
         "variables with dims (*grid axes, *model dims) (folds: the other axes, then `fold`; "
         "trajectories: the axes, `ic`, then `time`), global attributes (`hosejax_version`, `model`, "
@@ -131,8 +150,11 @@ def format_reference() -> str:
     for name, m in MODELS.items():
         if m.variables:
             out.append(f"\n## {name}\n\n")
-            out.append(_table(("variable", "compute", "dims", "dtype", "units", "meaning"),
-                              _variables_rows(m)))
+            out.append(
+                _table(
+                    ("variable", "compute", "dims", "dtype", "units", "meaning"), _variables_rows(m)
+                )
+            )
     return "".join(out)
 
 
@@ -164,7 +186,11 @@ def _option_row(action: argparse.Action):
     else:
         value = ""
     default = ""
-    if action.option_strings and action.nargs != 0 and action.default not in (None, argparse.SUPPRESS):
+    if (
+        action.option_strings
+        and action.nargs != 0
+        and action.default not in (None, argparse.SUPPRESS)
+    ):
         default = _number(action.default)
     notes = action.help or ""
     if action.required and action.option_strings:
@@ -186,8 +212,14 @@ def _command_section(name: str, parser: argparse.ArgumentParser, summary: str) -
         if not actions:
             continue
         title = group.title or "options"
-        out.append(f"**{title[0].upper() + title[1:]}**" + (f": {group.description}" if group.description else "") + "\n")
-        out.append(_table(("argument", "value", "default", "meaning"), [_option_row(a) for a in actions]))
+        out.append(
+            f"**{title[0].upper() + title[1:]}**"
+            + (f": {group.description}" if group.description else "")
+            + "\n"
+        )
+        out.append(
+            _table(("argument", "value", "default", "meaning"), [_option_row(a) for a in actions])
+        )
     return "\n".join(out)
 
 
@@ -196,7 +228,9 @@ def cli_reference() -> str:
     from hosejax.cli import build_parser
 
     parser = build_parser()
-    rows = [(f"[`{name}`](#hosejax-{name})", summary) for name, _sub, summary in _subcommands(parser)]
+    rows = [
+        (f"[`{name}`](#hosejax-{name})", summary) for name, _sub, summary in _subcommands(parser)
+    ]
     out = [
         "```text\n" + _usage(parser) + "\n```\n",
         (parser.description or "") + "\n",

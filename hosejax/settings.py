@@ -173,14 +173,18 @@ class Reader:
             if spacing not in ("linear", "log"):
                 raise self.error((*path, "spacing"), f"expected 'linear' or 'log', {got(spacing)}")
             if num > 1 and ordered and not start < stop:
-                raise self.error((*path, "stop"), f"expected stop > start ({start:g}), got {stop:g}")
+                raise self.error(
+                    (*path, "stop"), f"expected stop > start ({start:g}), got {stop:g}"
+                )
             if num > 1 and start == stop:
                 raise self.error((*path, "stop"), f"expected stop != start, got {stop:g} twice")
             if num == 1 and start != stop:
                 raise self.error((*path, "num"), "num: 1 needs start == stop (or use values: [v])")
             if spacing == "log":
                 if start <= 0:
-                    raise self.error((*path, "start"), f"log spacing needs start > 0, got {start:g}")
+                    raise self.error(
+                        (*path, "start"), f"log spacing needs start > 0, got {start:g}"
+                    )
                 values = np.geomspace(start, stop, num)
             else:
                 values = np.linspace(start, stop, num)
@@ -190,7 +194,9 @@ class Reader:
             try:
                 check(name, axis.values)
             except ParameterError as err:
-                raise self.error(path, f"a value leaves the parameter's valid range: {err}") from None
+                raise self.error(
+                    path, f"a value leaves the parameter's valid range: {err}"
+                ) from None
         return axis
 
 
@@ -254,13 +260,21 @@ class Setting:
         if k == "choice_list":
             if isinstance(value, str):
                 value = [value]
-            if not isinstance(value, list) or not value or any(v not in self.choices for v in value):
-                raise reader.error(path, f"expected a list from {', '.join(self.choices)}, {got(value)}")
+            if (
+                not isinstance(value, list)
+                or not value
+                or any(v not in self.choices for v in value)
+            ):
+                raise reader.error(
+                    path, f"expected a list from {', '.join(self.choices)}, {got(value)}"
+                )
             return tuple(value)
         if k == "whole_list":
             if not isinstance(value, list) or not value:
                 raise reader.error(path, f"expected a list of whole numbers, {got(value)}")
-            out = tuple(reader.whole((*path, i), v, int(self.minimum or 0)) for i, v in enumerate(value))
+            out = tuple(
+                reader.whole((*path, i), v, int(self.minimum or 0)) for i, v in enumerate(value)
+            )
             if len(set(out)) != len(out) or list(out) != sorted(out):
                 raise reader.error(path, "the values must be increasing")
             return out

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Axis", "PlotSpec", "TrajectorySpec", "SweepConfig", "digest"]
+__all__ = ["Axis", "PlotSpec", "TrajectorySpec", "SweepConfig", "SettingsAttributes", "digest"]
 
 
 def digest(values: np.ndarray) -> str:
@@ -86,8 +86,19 @@ class TrajectorySpec:
         return out
 
 
+class SettingsAttributes:
+    """For a config dataclass with a `settings` dict (its model's own settings): each setting is also
+    readable as an attribute (`cfg.n_segments` for `cfg.settings["n_segments"]`)."""
+
+    def __getattr__(self, name: str):
+        settings = self.__dict__.get("settings", {})
+        if name in settings:
+            return settings[name]
+        raise AttributeError(f"{type(self).__name__!s} has no attribute or setting {name!r}")
+
+
 @dataclasses.dataclass(frozen=True)
-class SweepConfig:
+class SweepConfig(SettingsAttributes):
     """A validated sweep: everything the engine needs, nothing it has to check again."""
 
     name: str
@@ -109,12 +120,6 @@ class SweepConfig:
     description: str = ""
     source: str = ""  # the YAML text
     path: Path | None = None
-
-    def __getattr__(self, name: str):
-        settings = self.__dict__.get("settings", {})
-        if name in settings:
-            return settings[name]
-        raise AttributeError(f"{type(self).__name__!s} has no attribute or setting {name!r}")
 
     @property
     def shape(self) -> tuple[int, ...]:

@@ -243,6 +243,7 @@ def _user_errors() -> set[type]:
     import hosejax.models.mpoint.report
     import hosejax.models.pipes.report
     import hosejax.sweep.distributed
+    import hosejax.sweep.lifecycle
     import hosejax.sweep.runner
     import hosejax.sweep.store  # noqa: F401
     from hosejax.errors import UserError

@@ -17,8 +17,9 @@ import pytest
 from hosejax.cli import main
 from hosejax.sweep import distributed
 from hosejax.sweep.config import load_config
+from hosejax.sweep.parts import part_files, parts_dir
+from hosejax.sweep.results import open_result
 from hosejax.sweep.runner import run_sweep
-from hosejax.sweep.store import open_result, part_files, parts_dir
 
 #: equilibria, stability and folds over a (u0, xi) grid and adaptive trajectories per grid point:
 #: every kind of chunk the tube3 engine has, several of each

@@ -54,11 +54,18 @@ def test_site_builds_offline_without_warnings(tmp_path):
     assert proc.returncode == 0, f"mkdocs build --strict failed:\n{output[-8000:]}"
     warnings = [line for line in output.splitlines() if re.search(r"\bWARNING\b|\bERROR\b", line)]
     assert not warnings, "mkdocs build printed warnings:\n" + "\n".join(warnings)
-    for page in ("index.html", "reference/config.html", "reference/file-format.html", "reference/cli.html"):
+    for page in (
+        "index.html",
+        "reference/config.html",
+        "reference/file-format.html",
+        "reference/cli.html",
+    ):
         assert (site / page).exists(), f"{page} was not built"
     for html in site.rglob("*.html"):
         text = html.read_text(encoding="utf-8")
-        assert not PLACEHOLDER.search(text), f"{html.relative_to(site)}: a placeholder was not filled"
+        assert not PLACEHOLDER.search(text), (
+            f"{html.relative_to(site)}: a placeholder was not filled"
+        )
     cli = (site / "reference" / "cli.html").read_text(encoding="utf-8")
     for command in ("sweep", "plot", "fit", "flutter", "track", "koopman", "synth"):
         assert f"hosejax {command}" in cli, f"the CLI reference lacks `hosejax {command}`"
@@ -67,7 +74,9 @@ def test_site_builds_offline_without_warnings(tmp_path):
 def test_readme_is_short_and_starts_with_the_two_commands():
     text = README.read_text(encoding="utf-8")
     size = len(text.encode("utf-8"))
-    assert size <= 8 * 1024, f"README.md is {size} bytes; keep it at most 8 KB (the rest is in docs/)"
+    assert size <= 8 * 1024, (
+        f"README.md is {size} bytes; keep it at most 8 KB (the rest is in docs/)"
+    )
     first_block = re.search(r"^```sh\n(.*?)^```", text, re.MULTILINE | re.DOTALL)
     assert first_block, "README.md has no ```sh block"
     commands = [line.split("#")[0].strip() for line in first_block.group(1).splitlines()]

@@ -6,10 +6,10 @@ import pytest
 import reference as ref
 from scipy.optimize import brentq
 
-from hosejax.models.tube3.events import scan
-from hosejax.numerics.polynomial import REAL
 from hosejax.models.tube3 import equations as tube3
+from hosejax.models.tube3.events import scan
 from hosejax.models.tube3.params import ParameterError, Tube3Params
+from hosejax.numerics.polynomial import REAL
 
 THESIS = dict(ref.THESIS)
 analyze_batch = jax.jit(jax.vmap(tube3.analyze))

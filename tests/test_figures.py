@@ -36,7 +36,9 @@ def test_config_runs_and_plots_on_a_reduced_grid(path, tmp_path, capsys):
     reduced = tmp_path / path.name
     reduced.write_text(small)
     assert main(["sweep", str(reduced), "--quiet"]) == 0
-    if cfg.study == "refinement":  # the m-point study: its x = 0 thresholds (README, §4 findings)
+    if (
+        cfg.settings.get("study") == "refinement"
+    ):  # the m-point study: its x = 0 thresholds (README, §4 findings)
         import h5py
 
         with h5py.File(tmp_path / f"{cfg.name}.h5") as f:
@@ -60,8 +62,8 @@ def test_config_runs_and_plots_on_a_reduced_grid(path, tmp_path, capsys):
 
 def test_plot_branches_out_of_range_is_an_error(tmp_path):
     from hosejax.plots import plot_result
+    from hosejax.sweep.results import open_result
     from hosejax.sweep.runner import run_sweep
-    from hosejax.sweep.store import open_result
 
     path = tmp_path / "b.yaml"
     path.write_text(

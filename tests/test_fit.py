@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 import yaml
 
-from hosejax.models.tube3.events import scan
 from hosejax.cli import main
 from hosejax.inverse import solve as S
 from hosejax.models import MODELS
 from hosejax.models.tube3 import equations as tube3
+from hosejax.models.tube3.events import scan
 from hosejax.models.tube3.params import Tube3Params
 
 P = Tube3Params(rho=11.0, xi=1.0)
@@ -83,8 +83,8 @@ def test_threshold_of_the_straight_tube_derivative_equals_finite_differences():
 
 def test_mpoint_fold_and_hopf_derivatives_equal_finite_differences():
     from hosejax.models.mpoint import events as mpoint_events
-    from hosejax.numerics.roots import Search
     from hosejax.models.mpoint.equations import MPoint
+    from hosejax.numerics.roots import Search
 
     phys = S.Physics.of(MODELS["mpoint"].residual({"n_segments": 3, "mu_closure": "uniform"}))
     events = mpoint_events.scan(MPoint(3), P, "u0", 0.05, 0.5, num=91, search=Search(starts=64))
@@ -329,8 +329,8 @@ def test_stability_target_of_the_straight_tube_confirmed_by_scan(tmp_path, capsy
 
 
 def test_mpoint_data_fit_recovers_the_stiffness(tmp_path):
-    from hosejax.numerics.roots import Search
     from hosejax.models.mpoint import equations as mpoint
+    from hosejax.numerics.roots import Search
 
     m, search = mpoint.MPoint(3), Search(starts=64)
     lines = ["u0,x1,x2"]

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from hosejax.models.pipes.flutter import critical_flow, crossings
 from hosejax.models.pipes import articulated as ar
 from hosejax.models.pipes import cantilever as cl
+from hosejax.models.pipes.flutter import critical_flow, crossings
 
 
 def test_beam_roots_and_modes():

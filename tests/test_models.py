@@ -32,7 +32,7 @@ def test_declared_variables_equal_what_the_kernels_return(model, tmp_path):
         gk = group_kernel(cfg, group, 0)
         traces = []
 
-        def counted(*args, gk=gk):
+        def counted(*args, gk=gk, traces=traces):
             traces.append(1)
             return gk.fn(*args)
 
@@ -57,7 +57,7 @@ def test_declared_variables_equal_what_the_kernels_return(model, tmp_path):
         for group in lay.groups:
             for v in group.variables:
                 dims = [d[0].name.lstrip("/") for d in f[v.name].dims]
-                assert dims[len(group.base_dims):][: len(v.dims)] == list(v.dims)
+                assert dims[len(group.base_dims) :][: len(v.dims)] == list(v.dims)
 
 
 @pytest.mark.parametrize("model", list(MODELS.values()), ids=lambda m: m.name)
@@ -99,7 +99,6 @@ MODEL_NAMES = tuple(MODELS)
 
 
 def test_no_model_is_named_outside_its_folder():
-    pattern = re.compile(r"""["'](%s)["']""" % "|".join(MODEL_NAMES))
     offenders = []
     for path in ROOT.rglob("*.py"):
         rel = path.relative_to(ROOT)
@@ -110,7 +109,6 @@ def test_no_model_is_named_outside_its_folder():
                 if node.value in MODEL_NAMES:
                     offenders.append(f"{rel}:{node.lineno}: {node.value!r}")
     assert not offenders, offenders
-    assert pattern  # (the names searched for)
 
 
 def _imports(path: pathlib.Path) -> set[str]:
@@ -126,8 +124,21 @@ def _imports(path: pathlib.Path) -> set[str]:
 
 #: layers from the bottom; a module may import its own layer and the ones below
 LAYERS = [
-    ("base", ("errors", "model", "spec", "settings", "numerics", "integrate", "grid", "drawing",
-              "h5files", "devices")),
+    (
+        "base",
+        (
+            "errors",
+            "model",
+            "spec",
+            "settings",
+            "numerics",
+            "integrate",
+            "grid",
+            "drawing",
+            "h5files",
+            "devices",
+        ),
+    ),
     ("models", ("models",)),
     ("engine", ("sweep", "inverse", "camera", "koopman")),
     ("plots", ("plots",)),
@@ -144,11 +155,6 @@ def _layer(module: str) -> int:
     raise AssertionError(f"{module} is in no layer")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known, open: integrate/schemes.py and integrate/variational.py import the §1 models "
-    "(move the thesis's schemes into models/vi/)",
-)
 def test_lower_layers_never_import_upper_ones():
     bad = []
     for path in ROOT.rglob("*.py"):
@@ -175,7 +181,7 @@ def test_lower_layers_never_import_upper_ones():
 def test_duffing_fold_is_the_closed_form(tmp_path, b, F):
     """a* = -3b (F²/4b²)^(1/3), the double root 3F/(2a*), found by a sweep along a."""
     text = (
-        f"model: duffing\nparams: {{b: {b}, F: {F}}}\ngrid:\n  a: {{start: -4, stop: 1, num: 11}}\n"
+        f"model: duffing\nparams: {{b: {b}, F: {F}}}\ngrid:\n  a: {{start: -4, stop: 1, num: 12}}\n"
         f"compute: [equilibria, stability, folds]\noutput: {tmp_path / 'd.h5'}\n"
     )
     run_sweep(parse_config(text))
@@ -204,8 +210,24 @@ def test_duffing_runs_through_point_scan_and_plot(tmp_path, capsys):
 
     rows = json.loads(capsys.readouterr().out)["equilibria"]
     assert len(rows) == 3 and [r["stable"] for r in rows] == [True, False, True]
-    assert main(["scan", "--model", "duffing", "--axis", "a", "--from=-2", "--to", "1",
-                 "--F", "0.3", "--json"]) == 0
+    assert (
+        main(
+            [
+                "scan",
+                "--model",
+                "duffing",
+                "--axis",
+                "a",
+                "--from=-2",
+                "--to",
+                "1",
+                "--F",
+                "0.3",
+                "--json",
+            ]
+        )
+        == 0
+    )
     events = json.loads(capsys.readouterr().out)["events"]
     want = -3 * (0.3**2 / 4) ** (1 / 3)
     assert any(e["type"] == "fold" and abs(e["value"] - want) < 1e-12 for e in events)

@@ -1,7 +1,6 @@
 """The m-point tube (§4): against the 3-point tube at n = 2, against an independent symbolic derivation of
 (4.9) at n = 3, 4, and its equilibria against the exact structure of its static equations."""
 
-from hosejax.models.tube3 import trajectories as tube3_trajectories
 import dataclasses
 import functools
 import json
@@ -12,10 +11,11 @@ import numpy as np
 import pytest
 import reference as ref
 
-from hosejax.numerics.roots import Search
 from hosejax.models.mpoint import equations as mpoint
 from hosejax.models.tube3 import equations as tube3
+from hosejax.models.tube3 import trajectories as tube3_trajectories
 from hosejax.models.tube3.params import Tube3Params
+from hosejax.numerics.roots import Search
 
 CLOSURES = ("uniform", "momentum")
 

@@ -6,14 +6,14 @@ import numpy as np
 import reference as ref
 import sympy as sp
 
+from hosejax.models.tube3 import equations as tube3
+from hosejax.models.tube3.params import Tube3Params
 from hosejax.numerics.stability import (
     characteristic_coefficients,
     characteristic_roots,
     classify,
     jacobian_eigenvalues,
 )
-from hosejax.models.tube3 import equations as tube3
-from hosejax.models.tube3.params import Tube3Params
 
 analyze_batch = jax.jit(jax.vmap(tube3.analyze))
 

@@ -15,14 +15,15 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hosejax.models.tube3.events import scan
 from hosejax.cli import main
+from hosejax.grid import flat_range_slabs
 from hosejax.models.tube3 import equations as tube3
+from hosejax.models.tube3.events import scan
 from hosejax.models.tube3.params import Tube3Params
 from hosejax.sweep.config import load_config
-from hosejax.grid import flat_range_slabs
-from hosejax.sweep.runner import SweepError, run_sweep
-from hosejax.sweep.store import open_result
+from hosejax.sweep.lifecycle import SweepError
+from hosejax.sweep.results import open_result
+from hosejax.sweep.runner import run_sweep
 
 VARS = ("x_eq", "x_eq_imag", "eig_re", "eig_im", "stable")
 

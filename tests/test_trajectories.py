@@ -1,6 +1,5 @@
 """Trajectory ensembles of (3.38): against scipy's DOP853, status codes, settled branches, HDF5, resume."""
 
-from hosejax.models.tube3 import trajectories as tube3_trajectories
 import h5py
 import jax
 import jax.numpy as jnp
@@ -11,6 +10,7 @@ from scipy.integrate import solve_ivp
 
 from hosejax.integrate import trajectories as tr
 from hosejax.models.tube3 import equations as tube3
+from hosejax.models.tube3 import trajectories as tube3_trajectories
 from hosejax.models.tube3.params import Tube3Params
 from hosejax.sweep.config import ConfigError, parse_config
 from hosejax.sweep.runner import run_sweep
@@ -81,7 +81,9 @@ def test_status_codes_singular_diverged_and_step_limit():
 
     def run(v0, **kw):
         settings = tr.Settings(0.0, 2.0, ts, **kw)
-        return jax.tree.map(np.asarray, jax.jit(lambda: tube3_trajectories.solve(0.0, v0, p, settings))())
+        return jax.tree.map(
+            np.asarray, jax.jit(lambda: tube3_trajectories.solve(0.0, v0, p, settings))()
+        )
 
     # x'0 = -25 runs past the saddle at -8.09 into the singular point x_s = -(A+1)/(beta Z) = -69.7:
     # caught by the velocity bound on the way in, or (with no such bound) by A + 1 + beta Z x -> 0
@@ -141,7 +143,9 @@ def test_hdf5_layout_and_values_match_direct_calls(tmp_path):
         x0 = jnp.array([ds["x0"].values[i] for _, i in picks])
         v0 = jnp.array([ds["xdot0"].values[i] for _, i in picks])
         direct = jax.jit(
-            jax.vmap(lambda a, b, c: tube3_trajectories.solve(b, c, Tube3Params(u0=0.5, xi=a), settings))
+            jax.vmap(
+                lambda a, b, c: tube3_trajectories.solve(b, c, Tube3Params(u0=0.5, xi=a), settings)
+            )
         )(xi, x0, v0)
         for n, (j, i) in enumerate(picks):
             np.testing.assert_allclose(
@@ -224,7 +228,9 @@ def test_fixed_step_solver_converges_at_its_order(tmp_path):
     assert run_sweep(parse_config(text)).status == "complete"
     p = Tube3Params()
     exact = jax.jit(
-        lambda: tube3_trajectories.solve(0.0, 3.0, p, tr.Settings(0.0, 1.0, (1.0,), rtol=1e-12, atol=1e-12))
+        lambda: tube3_trajectories.solve(
+            0.0, 3.0, p, tr.Settings(0.0, 1.0, (1.0,), rtol=1e-12, atol=1e-12)
+        )
     )()
     errors = []
     for dt in (2e-3, 1e-3):

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import reference as ref
 
-from hosejax.numerics.polynomial import ABSENT, COMPLEX, REAL
 from hosejax.models.tube3 import equations as tube3
 from hosejax.models.tube3.params import Tube3Params
+from hosejax.numerics.polynomial import ABSENT, COMPLEX, REAL
 
 residual_batch = jax.jit(jax.vmap(tube3.residual))
 analyze_batch = jax.jit(jax.vmap(tube3.analyze))

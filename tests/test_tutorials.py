@@ -55,7 +55,9 @@ def environment() -> dict[str, str]:
 
 @pytest.mark.parametrize("page", nav_order(), ids=lambda p: p.stem)
 def test_tutorial_runs_as_written(page: Path):
-    assert MAIN_JOB_DONE.exists(), f"{MAIN_JOB_DONE.relative_to(ROOT)} is missing: run `make run` first"
+    assert MAIN_JOB_DONE.exists(), (
+        f"{MAIN_JOB_DONE.relative_to(ROOT)} is missing: run `make run` first"
+    )
     blocks = sh_blocks(page)
     assert blocks, f"{page.relative_to(ROOT)} has no ```sh block"
     env = environment()

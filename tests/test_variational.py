@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hosejax.integrate import schemes, variational
-from hosejax.models.vi import circle, oscillator
+from hosejax.integrate import variational
 from hosejax.models.tube3.params import ParameterError
+from hosejax.models.vi import circle, discrete, oscillator, schemes
 
 OSC = oscillator.OscillatorParams()  # m = k = 1
 
@@ -154,7 +154,7 @@ def test_general_stepper_with_thesis_circle_is_the_polar_scheme():
         polar.theta[:200], _polar_reference(th0, th1, 199, h * h), atol=1e-14
     )
     traj = variational.integrate_pair(
-        variational.thesis_circle(p),
+        discrete.thesis_circle(p),
         circle.polar_to_xy(th0),
         circle.polar_to_xy(th1),
         h,
@@ -175,7 +175,7 @@ def test_general_stepper_with_thesis_circle_is_the_polar_scheme():
 def test_constrained_starts_stay_on_the_circle():
     p = circle.CircleParams(L=1.0)
     h, w = 0.5, 0.3
-    ld = variational.thesis_circle(p)
+    ld = discrete.thesis_circle(p)
     s = variational.start_step(ld, jnp.array([1.0, 0.0]), jnp.array([0.0, w]), h,
                                constraint=circle.constraint)  # fmt: skip
     # projection along the normal at q_0 = (1, 0): q_1 = (sqrt(1 - h²w²), h w)
@@ -188,12 +188,12 @@ def test_constrained_starts_stay_on_the_circle():
 
 def test_general_stepper_with_thesis_oscillator_is_1_23():
     n, h = 20_000, 0.5
-    traj = variational.integrate(variational.thesis_oscillator(OSC), 0.0, 1.0, h, n)
+    traj = variational.integrate(discrete.thesis_oscillator(OSC), 0.0, 1.0, h, n)
     assert float(traj.q[1]) == 0.5 and traj.multipliers is None
     ref = schemes.oscillator_vi(0.0, 0.5, h, n, OSC)
     assert np.max(np.abs(np.asarray(traj.q) - np.asarray(ref))) < 1e-10
     assert np.all(np.asarray(traj.status) == 0) and np.max(traj.residual) < 1e-13
-    kept = variational.integrate(variational.thesis_oscillator(OSC), 0.0, 1.0, h, n, save_every=100)
+    kept = variational.integrate(discrete.thesis_oscillator(OSC), 0.0, 1.0, h, n, save_every=100)
     np.testing.assert_allclose(kept.q, np.asarray(traj.q)[::100], rtol=0, atol=1e-15)
     assert kept.status.shape == (200,) and int(kept.iterations.max()) == int(traj.iterations.max())
 
@@ -229,7 +229,7 @@ def test_thesis_lagrangian_is_first_order_but_its_recursion_second_order():
     # x_1 = x_0 + h v_0 - h²ω²x_0 (its Legendre transform) both have O(h²) local errors, so the
     # trajectory is first order (for x_0 != 0) ...
     x_exact, _ = oscillator.exact(5.0, 1.0, 0.5, OSC)
-    ld = variational.thesis_oscillator(OSC)
+    ld = discrete.thesis_oscillator(OSC)
     assert abs(_fitted_order(ld, 1.0, 0.5, float(x_exact), start="euler") - 1) < 0.1
     assert abs(_fitted_order(ld, 1.0, 0.5, float(x_exact), start="legendre") - 1) < 0.1
     # ... but its recursion (1.23) is the trapezoid rule's (Störmer-Verlet): second order from a
@@ -307,14 +307,14 @@ def test_polar_scheme_flags_undefined_and_folded_steps():
 
 def test_general_stepper_reports_failures_as_status():
     pc = circle.CircleParams(L=1.0)
-    args = (variational.thesis_circle(pc), jnp.array([1.0, 0.0]), jnp.array([0.0, 0.4]), 0.5, 20)
+    args = (discrete.thesis_circle(pc), jnp.array([1.0, 0.0]), jnp.array([0.0, 0.4]), 0.5, 20)
     ok = variational.integrate(*args, constraint=circle.constraint)
     assert np.all(np.asarray(ok.status) == variational.CONVERGED)
     few = variational.integrate(*args, constraint=circle.constraint, max_iterations=1)
     assert np.all(np.asarray(few.status) == variational.MAX_ITERATIONS)
     assert np.all(np.asarray(few.iterations) == 1)
     nan = variational.integrate(
-        variational.thesis_circle(pc), jnp.array([np.nan, 0.0]), jnp.array([0.0, 0.4]), 0.5, 5,
+        discrete.thesis_circle(pc), jnp.array([np.nan, 0.0]), jnp.array([0.0, 0.4]), 0.5, 5,
         constraint=circle.constraint,
     )  # fmt: skip
     assert np.all(np.asarray(nan.status) == variational.NONFINITE)
@@ -415,6 +415,6 @@ def test_parameters_are_validated_at_construction():
     w = jax.vmap(lambda k: oscillator.omega(oscillator.OscillatorParams(k=k)))(ks)
     np.testing.assert_allclose(w, [1.0, 2.0])
     with pytest.raises(ValueError):
-        variational.integrate(variational.thesis_oscillator(OSC), 0.0, 1.0, 0.5, 10, save_every=3)
+        variational.integrate(discrete.thesis_oscillator(OSC), 0.0, 1.0, 0.5, 10, save_every=3)
     with pytest.raises(ValueError):
         variational.integrate(variational.midpoint(pendulum), 0.0, 1.0, 0.5, 10, start="nope")

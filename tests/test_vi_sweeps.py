@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hosejax.integrate import schemes as sch
 from hosejax.models.vi import circle, oscillator
+from hosejax.models.vi import schemes as sch
 from hosejax.sweep.config import ConfigError, parse_config
 from hosejax.sweep.runner import run_sweep
 

@@ -14,8 +14,8 @@ def add_parser(sub) -> None:
     fit = sub.add_parser(
         "fit",
         help="fit parameters: put a fold or stability threshold at a value, or match measured data",
-        description="Fit the free parameters of a YAML fit config (see configs/fit_*.yaml and the "
-        "README) by gradients through the solvers (implicit differentiation) and optax, and write "
+        description="Fit the free parameters of a YAML fit config (see configs/fit_*.yaml and the docs"
+        ") by gradients through the solvers (implicit differentiation) and optax, and write "
         "the fitted values, loss history and status as YAML. Exit 1 if the fit did not converge "
         "(infeasible target, no convergence); the output says why.",
     )
@@ -28,7 +28,8 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from hosejax.inverse.config import load_fit
-    from hosejax.inverse.fit import run_fit, write_fit
+    from hosejax.inverse.fit import run_fit
+    from hosejax.inverse.records import write_fit
 
     cfg = load_fit(args.config)
     out = Path(args.out) if args.out else cfg.output

@@ -67,7 +67,8 @@ def add_model_flags(
 ) -> None:
     """`--model` (choices `models`, default the first), the parameter flags of every model in
     `models` (the union of their names, less `exclude`) and their option flags."""
-    if not models:
+    if not models:  # no registered model offers the command: it says so when run
+        parser.set_defaults(model=None, _parameters=(), _options=())
         return
     chooser = parser.add_argument_group("model")
     listing = "; ".join(f"{m.name}: {m.description}" for m in models)
@@ -110,6 +111,8 @@ def chosen_model(args):
     """The model `--model` names."""
     from hosejax.models import MODELS
 
+    if args.model is None:
+        raise UsageError(f"no registered model offers 'hosejax {args.command}'")
     return MODELS[args.model]
 
 

@@ -41,9 +41,4 @@ def run(args) -> int:
 
 def _formatter(model):
     """The model's `format_critical_flows` (its lines for a terminal)."""
-    if hasattr(model, "format_critical_flows"):
-        return model.format_critical_flows
-    # until the interface declares `format_critical_flows`: the pipes' report formats every record
-    from hosejax.models.pipes.report import format_critical_flows
-
-    return format_critical_flows
+    return model.format_critical_flows

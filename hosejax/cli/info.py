@@ -45,7 +45,7 @@ def _info_other(path: Path) -> bool:
 
 
 def run(args) -> int:
-    from hosejax.sweep.store import open_result
+    from hosejax.sweep.results import open_result
 
     if Path(args.result).exists() and _info_other(Path(args.result)):
         return 0

@@ -20,7 +20,8 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from hosejax.sweep.runner import SweepIncomplete, merge_parts
+    from hosejax.sweep.assemble import merge_parts
+    from hosejax.sweep.lifecycle import SweepIncomplete
 
     writer, taken = merge_parts(Path(args.result))
     missing = writer.missing.size

@@ -21,10 +21,10 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from hosejax.inverse.fit import read_fit
+    from hosejax.inverse.records import read_fit
     from hosejax.plots import koopman as koopman_plots
     from hosejax.plots import plot_result
-    from hosejax.sweep.store import open_result
+    from hosejax.sweep.results import open_result
 
     source = Path(args.result)
     record = read_fit(source)

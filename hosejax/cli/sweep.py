@@ -14,7 +14,7 @@ def add_parser(sub) -> None:
     sweep = sub.add_parser(
         "sweep",
         help="run a YAML-configured sweep into an HDF5 file (the main job)",
-        description="Run the sweep a YAML config describes (see configs/ and the README) and stream its "
+        description="Run the sweep a YAML config describes (see configs/ and the docs) and stream its "
         "results into a netCDF-4 compatible HDF5 file. Ctrl-C stops cleanly; --resume continues.",
     )
     sweep.add_argument("config", metavar="CONFIG", help="the YAML config")
@@ -25,7 +25,7 @@ def add_parser(sub) -> None:
     sweep.add_argument("--force", action="store_true", help="overwrite an existing result file")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     multi = sweep.add_argument_group(
-        "multi-process runs (jax.distributed; see the README)",
+        "multi-process runs (jax.distributed; see the docs)",
         "Start N processes with the same CONFIG and --coordinator, each with its own --process-id. "
         "Under srun or mpirun these come from the environment and the flags can be left out.",
     )

@@ -156,13 +156,17 @@ def run(args) -> int:
 
 def _pipe(args) -> int:
     """`--pipe`: film the simulated articulated pipe flapping past its flutter boundary."""
+    from hosejax.camera import synth
     from hosejax.models.pipes.report import flapping
 
     dt = 0.025 if args.dt is None else args.dt
     frames = 120 if args.frames is None else args.frames
     _check(frames, dt, args.noise)
-    run_ = flapping(args.u, args.beta, args.gamma, args.joints, frames, dt, args.settle)
-    truth, onset = run_["truth"], run_["onset"]
+    pipe = flapping(args.u, args.beta, args.gamma, args.joints)
+    onset = pipe["onset"]
+    truth = synth.flapping_pipe(
+        pipe["model"], pipe["params"], n_frames=frames, dt=dt, settle=args.settle
+    )
     _film(truth, args)
     out = Path(args.out)
     print(

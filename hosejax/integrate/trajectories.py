@@ -26,7 +26,6 @@ import diffrax
 import jax
 import jax.numpy as jnp
 
-
 __all__ = [
     "OK",
     "DIVERGED",

@@ -53,7 +53,7 @@ import jax.numpy as jnp
 from jax import lax
 from jax.flatten_util import ravel_pytree
 
-from hosejax.models.vi import circle, oscillator
+from hosejax.integrate.rules import Midpoint, Trapezoid, midpoint, trapezoid
 
 __all__ = [
     "CONVERGED",
@@ -67,12 +67,8 @@ __all__ = [
     "start_step",
     "discrete_momentum",
     "del_residual",
-    "ThesisOscillator",
-    "ThesisCircle",
     "Midpoint",
     "Trapezoid",
-    "thesis_oscillator",
-    "thesis_circle",
     "midpoint",
     "trapezoid",
 ]
@@ -113,94 +109,7 @@ class Start(NamedTuple):
     iterations: jax.Array
 
 
-# --- ready-made discrete Lagrangians ------------------------------------------------------------
-
-
-def _tree_velocity(q0, q1, h):
-    return jax.tree.map(lambda a, b: (b - a) / h, q0, q1)
-
-
-class ThesisOscillator(eqx.Module):
-    r"""$L_d = h\big[\tfrac m2\big(\tfrac{q_1 - q_0}{h}\big)^2 - \tfrac k2 q_0^2\big]$: (1.21) times $h$.
-
-    Its DEL equation is (1.22), i.e. the explicit recursion (1.23). `args` is ignored.
-    """
-
-    p: oscillator.OscillatorParams
-
-    def __call__(self, q0, q1, h, args=None):
-        return h * oscillator.lagrangian(q0, (q1 - q0) / h, self.p)
-
-    def continuous(self, q, qdot, args=None):
-        """The continuous Lagrangian (1.16), for the Legendre start."""
-        return oscillator.lagrangian(q, qdot, self.p)
-
-
-class ThesisCircle(eqx.Module):
-    r"""$L_d = h\big[\tfrac m2\big|\tfrac{q_1 - q_0}{h}\big|^2 - U(q_0)\big]$: (1.46) times $h$, without
-    the multiplier term; pass `constraint=circle.constraint` (1.47) to `integrate`.
-
-    With it the DEL equations are (1.48)-(1.49) with $\lambda^{\text{thesis}} = -\lambda/h$; their
-    tangential part is the polar scheme (1.69)-(1.72). `args` is ignored.
-    """
-
-    p: circle.CircleParams
-
-    def __call__(self, q0, q1, h, args=None):
-        return h * circle.lagrangian(q0, (q1 - q0) / h, self.p)
-
-    def continuous(self, q, qdot, args=None):
-        """The continuous Lagrangian (1.24) without the multiplier term, for the Legendre start."""
-        return circle.lagrangian(q, qdot, self.p)
-
-
-class Midpoint(eqx.Module):
-    r"""The midpoint rule $L_d = h\,L\big(\tfrac{q_0 + q_1}{2}, \tfrac{q_1 - q_0}{h}, \text{args}\big)$
-    for a continuous Lagrangian `lagrangian(q, qdot, args)` (second order)."""
-
-    lagrangian: Callable = eqx.field(static=True)
-
-    def __call__(self, q0, q1, h, args=None):
-        mid = jax.tree.map(lambda a, b: 0.5 * (a + b), q0, q1)
-        return h * self.lagrangian(mid, _tree_velocity(q0, q1, h), args)
-
-    def continuous(self, q, qdot, args=None):
-        return self.lagrangian(q, qdot, args)
-
-
-class Trapezoid(eqx.Module):
-    r"""The trapezoid rule (1.13)-(1.14): $L_d = \tfrac h2\big[L(q_0, v) + L(q_1, v)\big]$ with
-    $v = (q_1 - q_0)/h$, for a continuous Lagrangian `lagrangian(q, qdot, args)` (second order; for
-    $L = \tfrac12\dot q^{\mathsf T} M\dot q - U(q)$ its DEL equations are Störmer-Verlet's)."""
-
-    lagrangian: Callable = eqx.field(static=True)
-
-    def __call__(self, q0, q1, h, args=None):
-        v = _tree_velocity(q0, q1, h)
-        return 0.5 * h * (self.lagrangian(q0, v, args) + self.lagrangian(q1, v, args))
-
-    def continuous(self, q, qdot, args=None):
-        return self.lagrangian(q, qdot, args)
-
-
-def thesis_oscillator(p: oscillator.OscillatorParams) -> ThesisOscillator:
-    """The discrete Lagrangian (1.21) times h (DEL: (1.22)/(1.23)). See `ThesisOscillator`."""
-    return ThesisOscillator(p)
-
-
-def thesis_circle(p: circle.CircleParams) -> ThesisCircle:
-    """The discrete Lagrangian (1.46) without the multiplier, times h. See `ThesisCircle`."""
-    return ThesisCircle(p)
-
-
-def midpoint(lagrangian: Callable) -> Midpoint:
-    """The midpoint-rule discrete Lagrangian of `lagrangian(q, qdot, args)`. See `Midpoint`."""
-    return Midpoint(lagrangian)
-
-
-def trapezoid(lagrangian: Callable) -> Trapezoid:
-    """The trapezoid-rule discrete Lagrangian (1.13)-(1.14) of `lagrangian(q, qdot, args)`."""
-    return Trapezoid(lagrangian)
+# the ready-made discrete Lagrangians: `hosejax.integrate.rules` (midpoint, trapezoid)
 
 
 # --- Newton's method -------------------------------------------------------------------------------
@@ -247,7 +156,7 @@ def _newton(residual, z0, tol, max_iterations):
     return z, status.astype(jnp.int8), norm, it
 
 
-# --- the strided scan (shared with hosejax.integrate.schemes) -------------------------------------
+# --- the strided scan (shared with hosejax.models.vi.schemes) -------------------------------------
 
 
 def _tree_zeros(shapes):

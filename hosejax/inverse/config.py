@@ -13,6 +13,7 @@ from hosejax.errors import ConfigError, ParameterError
 from hosejax.models import MODELS
 from hosejax.settings import Reader, load_yaml, read_config_text, read_settings
 from hosejax.settings import got as _got
+from hosejax.spec import SettingsAttributes
 from hosejax.sweep.config import parse_params
 
 __all__ = ["FitConfig", "Free", "Target", "DataSpec", "OptimizerSpec", "load_fit", "parse_fit"]
@@ -79,7 +80,7 @@ class OptimizerSpec:
 
 
 @dataclasses.dataclass(frozen=True)
-class FitConfig:
+class FitConfig(SettingsAttributes):
     name: str
     description: str
     model: str
@@ -95,12 +96,6 @@ class FitConfig:
     dof: int = 1
     source: str = ""
     path: Path | None = None
-
-    def __getattr__(self, name: str):
-        settings = self.__dict__.get("settings", {})
-        if name in settings:
-            return settings[name]
-        raise AttributeError(f"FitConfig has no attribute or setting {name!r}")
 
     def position_columns(self) -> tuple[str, ...]:
         return ("x",) if self.dof == 1 else tuple(f"x{i + 1}" for i in range(self.dof))
@@ -193,7 +188,7 @@ def _targets(ctx, info, data, free_names) -> tuple[Target, ...]:
                     (*path, "equilibrium"),
                     f"expected 'zero' (the straight tube x = 0) or 'other', {_got(equilibrium)}",
                 )
-            tol = ctx.positive( (*path, "tol"), spec.get("tol", 1e-10 * max(1.0, abs(value))))
+            tol = ctx.positive((*path, "tol"), spec.get("tol", 1e-10 * max(1.0, abs(value))))
             out.append(Target(kind, axis, value, (lo, hi), equilibrium, tol))
     return tuple(out)
 
@@ -279,7 +274,9 @@ def parse_fit(text: str, source: str = "<fit config>", path: Path | None = None)
     info = MODELS[model]
     own = info.fit_settings
     for key in data:
-        owners = [m.name for m in fittable if m is not info and any(s.key == key for s in m.fit_settings)]
+        owners = [
+            m.name for m in fittable if m is not info and any(s.key == key for s in m.fit_settings)
+        ]
         if key not in TOP_KEYS and owners and not any(s.key == key for s in own):
             raise ctx.error((key,), f"only for model: {' and '.join(owners)}")
     data = ctx.mapping((), data, (*TOP_KEYS, *(s.key for s in own)))
@@ -322,7 +319,7 @@ def parse_fit(text: str, source: str = "<fit config>", path: Path | None = None)
             opt.get("learning_rate", 0.05 if opt_name != "lbfgs" else 1.0),
         ),
         ctx.whole(("optimizer", "steps"), opt.get("steps", 500), 0),
-        ctx.positive( ("optimizer", "tol"), opt.get("tol", 1e-12)),
+        ctx.positive(("optimizer", "tol"), opt.get("tol", 1e-12)),
     )
     polish = data.get("polish", True)
     if not isinstance(polish, bool):

@@ -27,25 +27,20 @@ the standard errors (1σ) and the correlation matrix.
 from __future__ import annotations
 
 import dataclasses
-import datetime
-import os
 import sys
-import tempfile
 import time
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
-import yaml
 
 from hosejax.errors import UserError
 from hosejax.inverse import solve as S
 from hosejax.inverse.config import FitConfig
 from hosejax.models import MODELS
 
-__all__ = ["FitError", "FitResult", "run_fit", "write_fit", "read_fit"]
+__all__ = ["FitError", "FitResult", "run_fit"]
 
 STATUSES = ("converged", "infeasible", "not_converged", "failed")
 
@@ -111,11 +106,11 @@ def _at_bound(phi, f) -> float | None:
 # ---- starting points --------------------------------------------------------------------------------
 
 
-def _base_params(cfg: FitConfig) :
+def _base_params(cfg: FitConfig):
     return MODELS[cfg.model].Params(**cfg.params)
 
 
-def _with_free(p, cfg: FitConfig, phi) :
+def _with_free(p, cfg: FitConfig, phi):
     return S.at(p, **{f.name: phi[i] for i, f in enumerate(cfg.free)})
 
 
@@ -165,7 +160,7 @@ def _all_equilibria(cfg: FitConfig, p) -> np.ndarray:
     return MODELS[cfg.model].equilibria(p, cfg)
 
 
-def _row_params(p, cfg: FitConfig, row) :
+def _row_params(p, cfg: FitConfig, row):
     return S.at(p, **{c: row[j] for j, c in enumerate(cfg.data.columns)})
 
 
@@ -459,80 +454,3 @@ def _verdict(cfg, fitted, targets_out, data_out, ok, history):
     )
     at = f" ({', '.join(at_bounds)} at a bound)" if at_bounds else ""
     return "converged", f"fitted {values}{at}; rms residual {data_out['rms_residual']:.3e}{note}"
-
-
-# ---- output ---------------------------------------------------------------------------------------
-
-
-def _plain(value):
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
-def write_fit(cfg: FitConfig, result: FitResult, out: Path) -> Path:
-    """The fit's YAML file, written under a temporary name and renamed into place."""
-    from hosejax import __version__
-    from hosejax.h5files import git_commit
-
-    out = Path(out)
-    record = {
-        "hosejax_kind": "fit",
-        "name": cfg.name,
-        "model": cfg.model,
-        **MODELS[cfg.model].describe_options(cfg),
-        "status": result.status,
-        "message": result.message,
-        "fitted": result.fitted,
-        **(
-            {"uncertainty": result.uncertainty, "correlation": result.correlation}
-            if result.uncertainty
-            else {}
-        ),
-        "free": {f.name: {"init": f.init, "min": f.lo, "max": f.hi} for f in cfg.free},
-        "fixed": {
-            k: v
-            for k, v in cfg.params.items()
-            if k not in result.fitted
-            and k not in {t.axis for t in cfg.targets}
-            and (cfg.data is None or k not in cfg.data.columns)
-        },
-        **({"targets": result.targets} if result.targets else {}),
-        **({"data": result.data} if result.data else {}),
-        "optimizer": dataclasses.asdict(cfg.optimizer),
-        "polish": cfg.polish,
-        "steps": result.steps,
-        "loss_history": result.loss_history,
-        "elapsed_s": round(result.elapsed_s, 3),
-        "hosejax_version": __version__,
-        "jax_version": jax.__version__,
-        "git_commit": git_commit(),
-        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-        "config": cfg.source,
-    }
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            yaml.safe_dump(_plain(record), fh, sort_keys=False, width=100)
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return out
-
-
-def read_fit(path: Path) -> dict | None:
-    """The record of a fit output file, or None if `path` is not one."""
-    path = Path(path)
-    if path.suffix not in (".yaml", ".yml") or not path.exists():
-        return None
-    try:
-        record = yaml.safe_load(path.read_text())
-    except (yaml.YAMLError, OSError, UnicodeDecodeError):
-        return None
-    return record if isinstance(record, dict) and record.get("hosejax_kind") == "fit" else None

@@ -56,7 +56,7 @@ class Physics:
         return linear.leading(jnp.linalg.eigvals(self.linearization(x, p)))
 
 
-def at(p, **values) :
+def at(p, **values):
     """p with some fields replaced by (possibly traced) values; no validation inside jit."""
     return dataclasses.replace(p, **values)
 
@@ -64,6 +64,17 @@ def at(p, **values) :
 def newton_root(F: Callable, z0):
     """The root of F near z0 by Newton's method, differentiable by the implicit function theorem in
     whatever F closes over. Returns (z, converged)."""
+    # Kept on jax.lax.custom_root after measuring optimistix (0.1.0) in its place:
+    # optx.root_find(lambda z, _: F(z), optx.Newton(rtol=1e-15, atol=1e-12), z0, None,
+    # adjoint=optx.ImplicitAdjoint(), throw=False, max_steps=NEWTON_ITERATIONS). Same roots and
+    # derivatives (≤ 1.1e-16 on a vmapped value-and-grad of a tube3 fold; tests/test_fit.py passed;
+    # both shipped fits reach the same fitted values), but slower: that vmapped fold value-and-grad
+    # compiled 1.96 s vs 1.62 s and ran 0.35 vs 0.23 ms per batch of 64; whole `hosejax fit` processes
+    # (farm-bench, 5 paired runs, medians) took 1.26x the CPU time for configs/fit_fold_at_half.yaml
+    # (9.1 vs 6.9 s) and 1.36x for configs/fit_equilibria.yaml (6.0 vs 4.4 s). Its termination (step
+    # below atol + rtol·|z| and residual below atol) also changes the roots at rounding level, which
+    # moved the fold fit's stopping step (184 optimizer steps instead of 183), so result files would not
+    # stay identical.
 
     def solve(f, z_init):
         def body(carry):

@@ -7,14 +7,10 @@ be trusted and what to do. The rank rules (numerical rank, energy, Gavish-Donoho
 `hosejax.koopman.rank`.
 """
 
-from hosejax.koopman.dmd import (
+from hosejax.koopman.dmd import METHODS, DMDSettings, dmd, dmd_batch, dmd_sharded
+from hosejax.koopman.results import (
     COMPANION_COND_LIMIT,
     KEPT_SPREAD_LIMIT,
-    METHODS,
-    DMDSettings,
-    dmd,
-    dmd_batch,
-    dmd_sharded,
     frequencies,
     mean_mode,
     reconstruct,

@@ -15,7 +15,8 @@ import numpy as np
 
 from hosejax.camera.pipeline import read_snapshots, snapshot_matrix
 from hosejax.errors import UserError
-from hosejax.koopman.dmd import DMDSettings, dmd_batch, frequencies, mean_mode, warnings_for
+from hosejax.koopman.dmd import DMDSettings, dmd_batch
+from hosejax.koopman.results import frequencies, mean_mode, warnings_for
 
 
 class KoopmanError(UserError, ValueError):

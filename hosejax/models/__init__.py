@@ -21,8 +21,8 @@ MODELS: dict[str, Model] = {
         MPoint(),
         Oscillator(),
         Circle(),
-        ArticulatedPipe(),
         ContinuumPipe(),
+        ArticulatedPipe(),
         Duffing(),
     )
 }

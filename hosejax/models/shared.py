@@ -10,9 +10,9 @@ from collections.abc import Callable
 import jax
 import numpy as np
 
+from hosejax.grid import points, points_at
 from hosejax.integrate import trajectories
 from hosejax.model import Coordinate, Group, GroupKernel, Variable
-from hosejax.grid import points, points_at
 
 __all__ = [
     "with_values",
@@ -101,8 +101,15 @@ def fold_coordinate(cfg, doc: str) -> Coordinate:
 # ---- trajectories ----------------------------------------------------------------------------------
 
 
-def trajectory_variables(x_long_name: str, state_dims: tuple[str, ...] = ()) -> tuple[Variable, ...]:
-    """The variables of a trajectory ensemble (`state_dims`: the dof dimension of a many-dof model)."""
+#: what `traj_status` holds (`hosejax.integrate.trajectories`)
+TRAJECTORY_FLAGS = ((0, "ok"), (1, "diverged"), (2, "singular"), (3, "step_limit"), (4, "failed"))
+
+
+def trajectory_variables(
+    x_long_name: str, state_dims: tuple[str, ...] = (), singular: str = "the equation is singular"
+) -> tuple[Variable, ...]:
+    """The variables of a trajectory ensemble (`state_dims`: the dof dimension of a many-dof model;
+    `singular`: what status 2 means for the model)."""
     return (
         Variable("traj_x", ("time", *state_dims), F8, x_long_name),
         Variable("traj_xdot", ("time", *state_dims), F8, "dx/dtau; NaN after the solve stopped"),
@@ -110,7 +117,8 @@ def trajectory_variables(x_long_name: str, state_dims: tuple[str, ...] = ()) -> 
             "traj_status",
             (),
             I1,
-            "0 ok, 1 diverged (|x| > bound), 2 singular (A + 1 + beta Z x reached 0), 3 step limit, 4 failed",
+            f"0 ok, 1 diverged (|x| > bound), 2 singular ({singular}), 3 step limit, 4 failed",
+            flags=TRAJECTORY_FLAGS,
         ),
         Variable(
             "traj_settled_branch",
@@ -118,9 +126,7 @@ def trajectory_variables(x_long_name: str, state_dims: tuple[str, ...] = ()) -> 
             I1,
             "branch of the equilibrium the trajectory settled on by t1, -1 if none",
         ),
-        Variable(
-            "traj_t_end", (), F8, "time at which the solve stopped (t1 if it did not)"
-        ),
+        Variable("traj_t_end", (), F8, "time at which the solve stopped (t1 if it did not)"),
     )
 
 

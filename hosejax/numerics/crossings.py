@@ -15,7 +15,7 @@ precision. Two steps, both pure JAX (`jit` and `vmap` them freely; nothing here 
    shapes static, so one compiled kernel serves a whole batch.
 2. **Refine** (`bisect`, `bisect_tracking`): bisection on $[lo, hi]$ with the invariant
    $s(lo) = s_{lo}$ (the side at the left end of the bracket; given, or evaluated once as $s(lo)$). Each
-   step evaluates the midpoint $m = \tfrac12(lo + hi)$ (computed exactly so in float64) and moves
+   step evaluates the midpoint $m = \tfrac12(lo + hi)$ (computed as ``0.5 * (lo + hi)``) and moves
    $lo \leftarrow m$ when $s(m) = s_{lo}$ (the change is in $[m, hi]$), else $hi \leftarrow m$. After
    $n$ steps $hi - lo = 2^{-n}(hi_0 - lo_0)$ until it reaches one ulp; further steps change neither end
    (the midpoint rounds to one of them and $s$ there is known), so a fixed count of ``iterations`` (a
@@ -27,7 +27,10 @@ while the parameter moves, as a Newton guess): ``step(m, state_lo, state_hi) -> 
 the state at $m$ replaces the state of the end that $m$ replaces. A step may report that it failed
 (`can_fail`: ``step`` returns ``(side, state_m, ok)``, e.g. Newton did not converge): then the bisection
 stops there (a `lax.while_loop`), keeps the bracket reached so far and `steps` says how many steps were
-completed (``steps < iterations``: the bracket is wider than asked).
+completed (``steps < iterations``: the bracket is wider than asked). With `stop_at_ulp` the loop also
+stops as soon as the midpoint rounds to one of the ends (the bracket is then one ulp wide; the result is
+the same as running on, since further steps change neither end, but costs fewer evaluations of the
+side; with tracking, though, the states may still move on those steps).
 
 Tie rules (kept exactly by every caller in hosejax): sides compare with ``==`` (booleans, no tolerance);
 `index` is the left sample; unused slots hold index 0 and must be masked with `valid`.
@@ -77,7 +80,8 @@ class Bisection(NamedTuple):
 def side_of(values):
     """The side of each sample: ``values > 0`` (zero and NaN are on the negative side); booleans are
     returned as they are. Works on numpy and JAX arrays."""
-    if getattr(values, "dtype", None) == bool:
+    dtype = getattr(values, "dtype", None)
+    if dtype is not None and jnp.issubdtype(dtype, jnp.bool_):
         return values
     return values > 0
 
@@ -142,6 +146,7 @@ def bisect_tracking(
     *,
     side_lo,
     can_fail: bool = False,
+    stop_at_ulp: bool = False,
 ) -> Bisection:
     """Bisection of [lo, hi] for a change of side, carrying a state at each end (module doc).
 
@@ -165,11 +170,15 @@ def bisect_tracking(
         )
 
     init = (lo, hi, state_lo, state_hi, jnp.int32(0), jnp.bool_(True))
-    if can_fail:
+    if can_fail or stop_at_ulp:
 
         def cond(c):
             i, carry = c
-            return (i < iterations) & carry[-1]
+            go = (i < iterations) & carry[-1]
+            if stop_at_ulp:
+                mid = midpoint(carry[0], carry[1])
+                go = go & (mid != carry[0]) & (mid != carry[1])
+            return go
 
         def body(c):
             i, carry = c
@@ -183,14 +192,22 @@ def bisect_tracking(
     return Bisection(lo, hi, s_lo, s_hi, steps)
 
 
-def bisect(pred: Callable, lo, hi, iterations: int, side_lo=None):
+def bisect(pred: Callable, lo, hi, iterations: int, side_lo=None, *, stop_at_ulp: bool = False):
     """Bisection of [lo, hi] for a change of ``pred(v)`` (a boolean side); returns the final (lo, hi).
 
     The invariant is pred(lo) == `side_lo` (default: pred evaluated once at `lo`), so `hi` is on the
-    other side (the caller located the bracket). Exactly `iterations` steps (module doc)."""
+    other side (the caller located the bracket). Exactly `iterations` steps, or fewer with
+    `stop_at_ulp` (module doc)."""
     if side_lo is None:
         side_lo = pred(lo)
     r = bisect_tracking(
-        lambda mid, _a, _b: (pred(mid), ()), lo, hi, (), (), iterations, side_lo=side_lo
+        lambda mid, _a, _b: (pred(mid), ()),
+        lo,
+        hi,
+        (),
+        (),
+        iterations,
+        side_lo=side_lo,
+        stop_at_ulp=stop_at_ulp,
     )
     return r.lo, r.hi

@@ -14,7 +14,7 @@ the standard safeguards:
 
 Away from multiple roots this gives roots to about 1e-15 relative. Near a double root at relative
 distance $\delta$ in a parameter, the roots themselves are ill-conditioned: any float64 method (this one
-and `numpy.roots` alike) is good to about $0.2\,\varepsilon/\sqrt\delta$ relative (README).
+and `numpy.roots` alike) is good to about $0.2\,\varepsilon/\sqrt\delta$ relative (docs: the 3-point tube).
 
 Root *kinds* are small integer codes so that batched code never raises: `REAL` (0), `COMPLEX` (1),
 `ABSENT` (2, a root lost because the leading coefficient vanishes).

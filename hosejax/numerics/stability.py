@@ -10,7 +10,7 @@ c_2 = \partial_{x''}F,\; c_1 = \partial_{x'}F,\; c_0 = \partial_x F \quad\text{a
 $$
 
 The coefficients come from `jax.grad` of the residual itself, not from hand formulas (the printed
-(3.51)-(3.53) have typos, see the README). The equilibrium is linearly stable when both roots have
+(3.51)-(3.53) have typos, see the docs: errata). The equilibrium is linearly stable when both roots have
 negative real part; by the Routh-Hurwitz criterion for a quadratic that is exactly when $c_0, c_1, c_2$
 are nonzero and share one sign.
 """

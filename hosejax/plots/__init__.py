@@ -28,7 +28,7 @@ matplotlib.use("Agg")
 from hosejax.drawing import PlotError  # noqa: E402
 from hosejax.models import MODELS  # noqa: E402
 from hosejax.sweep.config import GENERIC_PLOT_KINDS, parse_config  # noqa: E402
-from hosejax.sweep.store import Result  # noqa: E402
+from hosejax.sweep.results import Result  # noqa: E402
 
 __all__ = ["plot_result", "PlotError"]
 

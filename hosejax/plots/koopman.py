@@ -6,7 +6,7 @@
 - Fig 5.10: those four modes as tube shapes in 3-D: Re(b_j v_j) (twice that for a conjugate pair), the
   mode's contribution at the first frame, x and y components against the height z of the mean shape.
 - Fig 5.11: frequency against mode norm, in Hz (bottom axis) and rad/s (top axis), with the Nyquist
-  frequency 1/(2 dt) marked (the thesis's "1-2 Hz" can only be rad/s; see the README).
+  frequency 1/(2 dt) marked (the thesis's "1-2 Hz" can only be rad/s; see the docs: errata).
 """
 
 from __future__ import annotations

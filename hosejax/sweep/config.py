@@ -158,7 +158,9 @@ def _refuse_foreign_keys(ctx: Reader, data: dict, model) -> None:
             return  # `mapping` below names the unknown key
         setting = next(s for s in owners[0].settings if s.key == key)
         if len(owners) == 1:
-            raise ctx.error((key,), f"{key} is a setting of model {owners[0].name}, not {model.name}")
+            raise ctx.error(
+                (key,), f"{key} is a setting of model {owners[0].name}, not {model.name}"
+            )
         names = " and ".join(m.name for m in owners)
         article = "an" if key[0] in "aeiou" else "a"
         what = f"{article} {key} block" if setting.kind == "block" else key

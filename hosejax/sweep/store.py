@@ -14,7 +14,8 @@ Layout (`xarray.open_dataset(path, engine="h5netcdf")` gives named dimensions):
 A multi-process run (`hosejax.sweep.distributed`) has each process write a *part*: a file of the same
 layout (`hosejax_kind = "sweep-part"`, sparse on disk: only its chunks are written) with the chunks it
 owns in `/_hosejax/task_share`. Process 0 (or `hosejax merge`) copies every finished chunk of every part
-into the result with `absorb_parts`; the result is complete only when every chunk is present.
+into the result with `hosejax.sweep.parts.absorb_parts`; the result is complete only when every chunk
+is present. Results are read with `hosejax.sweep.results.open_result`.
 
 Crash safety: the whole file structure is created under a temporary name and renamed into place, and
 every dataset is allocated when it is created (contiguous, `H5D_ALLOC_TIME_EARLY`, no fill write), so
@@ -36,24 +37,16 @@ from h5py import h5d, h5p, h5s, h5t
 
 from hosejax import h5files
 from hosejax.errors import UserError
+from hosejax.grid import flat_range_slabs
 from hosejax.model import Coordinate
 from hosejax.spec import SweepConfig
-from hosejax.grid import flat_range_slabs
 
 __all__ = [
     "ResultWriter",
-    "Result",
-    "open_result",
     "ResultError",
     "FORMAT_VERSION",
     "PartInfo",
-    "read_range",
-    "parts_dir",
-    "part_files",
-    "absorb_parts",
     "check_resumable",
-    "part_path",
-    "read_part",
 ]
 
 FORMAT_VERSION = 1
@@ -370,190 +363,3 @@ def check_resumable(path: Path, cfg: SweepConfig) -> None:
         ) from None
     with f:
         _check_same_config(f, Path(path), cfg)
-
-
-# ---- reading -----------------------------------------------------------------------------------
-
-
-@dataclasses.dataclass
-class Result:
-    """A result file opened for reading (use as a context manager)."""
-
-    path: Path
-    file: h5py.File
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.file.close()
-
-    @property
-    def attrs(self) -> dict:
-        return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in self.file.attrs.items()}
-
-    @property
-    def axes(self) -> list[str]:
-        text = self.attrs.get("axes", "")
-        return [a for a in str(text).split(",") if a]
-
-    def axis(self, name: str) -> np.ndarray:
-        return np.asarray(self.file[name][...])
-
-    def spacing(self, name: str) -> str:
-        return str(self.file[name].attrs.get("spacing", "linear"))
-
-    @property
-    def variables(self) -> dict[str, h5py.Dataset]:
-        return {
-            k: v for k, v in self.file.items() if isinstance(v, h5py.Dataset) and not v.is_scale
-        }
-
-    def dims(self, name: str) -> list[str]:
-        d = self.file[name]
-        return [dim[0].name.lstrip("/") if len(dim) else "?" for dim in d.dims]
-
-    @property
-    def tasks(self) -> tuple[int, int]:
-        done = np.asarray(self.file[_BOOK]["task_done"][...])
-        return int(done.sum()), int(done.size)
-
-    @property
-    def complete(self) -> bool:
-        done, total = self.tasks
-        return self.attrs.get("status") == "complete" and done == total
-
-    @property
-    def compute(self) -> list[str]:
-        return [c for c in str(self.attrs.get("compute", "")).split(",") if c]
-
-    def params(self) -> dict[str, float]:
-        return {
-            k[len("param_") :]: float(v) for k, v in self.attrs.items() if k.startswith("param_")
-        }
-
-
-def open_result(path: str | Path) -> Result:
-    path = Path(path)
-    if not path.exists():
-        hint = ""
-        if parts_dir(path).is_dir():
-            hint = (
-                f" (a multi-process run left its parts in {parts_dir(path)}: hosejax merge {path})"
-            )
-        raise ResultError(
-            f"{path}: no such file; give the .h5 a sweep wrote (hosejax sweep CONFIG){hint}"
-        )
-    try:
-        f = h5py.File(path, "r")
-    except OSError as err:
-        raise ResultError(f"{path}: not a readable HDF5 file ({err})") from None
-    if _BOOK not in f:
-        f.close()
-        raise ResultError(f"{path}: not a hosejax sweep result (no /{_BOOK} group)")
-    if f.attrs.get("hosejax_kind") == "sweep-part":
-        f.close()
-        result = path.parent.name.removesuffix(".parts")
-        raise ResultError(
-            f"{path}: one process's part of a multi-process run, not a result; assemble the result "
-            f"with: hosejax merge {path.parent.parent / result}"
-        )
-    return Result(path, f)
-
-
-# ---- parts of multi-process runs ----------------------------------------------------------------
-
-
-def parts_dir(out: str | Path) -> Path:
-    """Where the processes of a multi-process run write their parts: ``<out>.parts/`` beside it."""
-    out = Path(out)
-    return out.with_name(out.name + ".parts")
-
-
-def part_path(out: str | Path, process_id: int, num_processes: int) -> Path:
-    return parts_dir(out) / f"process-{process_id:03d}-of-{num_processes:03d}.h5"
-
-
-def part_files(out: str | Path) -> list[Path]:
-    folder = parts_dir(out)
-    return sorted(folder.glob("process-*-of-*.h5")) if folder.is_dir() else []
-
-
-def read_range(f: h5py.File, group, start: int, stop: int) -> dict[str, np.ndarray]:
-    """The results of flat items [start, stop) of a task group, as `ResultWriter.write` takes them."""
-    slabs = flat_range_slabs(group.base_shape, start, stop)
-    out = {}
-    for var in group.variables:
-        dset = f[var.name]
-        tail = dset.shape[len(group.base_shape) :]
-        pieces = [
-            np.asarray(dset[index + (slice(None),) * len(tail)]).reshape(
-                (int(np.prod(block, dtype=np.int64)), *tail)
-            )
-            for index, _offset, block in slabs
-        ]
-        out[var.name] = np.concatenate(pieces) if pieces else np.empty((0, *tail), dset.dtype)
-    return out
-
-
-def read_part(path: Path) -> dict:
-    """What `hosejax merge` needs to know of a part: its config, fingerprint, process and timing."""
-    try:
-        with h5py.File(path, "r") as f:
-            if f.attrs.get("hosejax_kind") != "sweep-part" or _BOOK not in f:
-                raise ResultError(f"{path}: not a part of a multi-process hosejax sweep")
-            book = f[_BOOK]
-            a = f.attrs
-            return {
-                "config": str(a["config"]),
-                "name": str(a["name"]),
-                "description": str(a.get("description", "")),
-                "fingerprint": str(book.attrs["fingerprint"]),
-                "process_id": int(book.attrs["process_id"]),
-                "num_processes": int(book.attrs["num_processes"]),
-                "devices": str(a["devices"]),
-                "elapsed_s": float(a["elapsed_s"]),
-                "compile_s": float(a["compile_s"]),
-                "grid_points": int(a.get("grid_points", 0)),
-                "grid_s": float(a.get("grid_s", 0.0)),
-                "chunks": int(np.asarray(book["task_done"][...]).sum()),
-            }
-    except (OSError, KeyError) as err:
-        raise ResultError(f"{path}: a damaged part file ({err}); remove it and --resume") from None
-
-
-def absorb_parts(writer: ResultWriter, parts: list[Path], fingerprint: str) -> int:
-    """Copy every finished chunk of each part that `writer` lacks into it; return how many.
-
-    Safe to repeat and to interrupt: a chunk is marked done in the result only after its data is
-    flushed there, so absorbing the same parts again continues where it stopped.
-    """
-    copied = 0
-    offsets = writer.layout.offsets
-    for path in parts:
-        try:
-            f = h5py.File(path, "r")
-        except OSError as err:
-            raise ResultError(
-                f"{path}: an unreadable part file ({err}); remove it and --resume"
-            ) from None
-        with f:
-            if str(f[_BOOK].attrs.get("fingerprint", "")) != fingerprint:
-                raise ResultError(
-                    f"{path}: a part written by a different config; remove {path.parent} or use --force"
-                )
-            done = np.asarray(f[_BOOK]["task_done"][...]).astype(bool)
-            if done.size != writer.done.size:
-                raise ResultError(
-                    f"{path}: a part with {done.size} chunks, the run has {writer.done.size}"
-                )
-            for group in writer.layout.groups:
-                first = offsets[group.name]
-                for k in range(group.n_tasks):
-                    task = first + k
-                    if done[task] and not writer.done[task]:
-                        start, stop = group.task_range(k)
-                        writer.write(group.name, start, stop, read_range(f, group, start, stop))
-                        writer.mark_done(task)
-                        copied += 1
-    return copied

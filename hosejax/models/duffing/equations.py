@@ -17,8 +17,12 @@ import jax
 import jax.numpy as jnp
 
 from hosejax.model import Parameter
-from hosejax.numerics.polynomial import REAL, cubic_discriminant, cubic_roots_unstacked
-from hosejax.numerics.polynomial import quadratic_roots_unstacked
+from hosejax.numerics.polynomial import (
+    REAL,
+    cubic_discriminant,
+    cubic_roots_unstacked,
+    quadratic_roots_unstacked,
+)
 
 __all__ = ["PARAMETERS", "DuffingParams", "residual", "vector_field", "coefficients", "analyze"]
 

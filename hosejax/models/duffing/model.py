@@ -14,6 +14,7 @@ from hosejax.integrate.trajectories import System
 from hosejax.model import Coordinate, Event, GroupKernel, Model, ModelLayout, Residual, Variable
 from hosejax.models import shared
 from hosejax.models.duffing import equations as eq
+from hosejax.numerics import crossings
 
 __all__ = ["Duffing"]
 
@@ -29,28 +30,19 @@ def _stack_branches(p):
 def _fold_on_line(p, axis, samples, max_folds):
     """Sign changes of the discriminant along `axis`, refined by bisection: (values, double roots,
     count)."""
-    disc = jax.vmap(lambda v: eq.discriminant(dataclasses.replace(p, **{axis: v})))(samples)
-    change = jnp.sign(disc[:-1]) * jnp.sign(disc[1:]) < 0
-    count = jnp.sum(change).astype(jnp.int32)
-    (idx,) = jnp.nonzero(change, size=max_folds, fill_value=0)
+
+    def positive(v):
+        return eq.discriminant(dataclasses.replace(p, **{axis: v})) > 0
+
+    found = crossings.sign_changes(jax.vmap(positive)(samples), max_crossings=max_folds)
 
     def refine(lo, hi):
-        s_lo = jnp.sign(eq.discriminant(dataclasses.replace(p, **{axis: lo})))
-
-        def body(_, b):
-            lo, hi = b
-            mid = 0.5 * (lo + hi)
-            same = jnp.sign(eq.discriminant(dataclasses.replace(p, **{axis: mid}))) == s_lo
-            return jnp.where(same, mid, lo), jnp.where(same, hi, mid)
-
-        lo, hi = jax.lax.fori_loop(0, BISECTIONS, body, (lo, hi))
-        v = 0.5 * (lo + hi)
+        v = crossings.midpoint(*crossings.bisect(positive, lo, hi, BISECTIONS))
         q = dataclasses.replace(p, **{axis: v})
         return v, 3.0 * q.F / (2.0 * q.a)  # the double root of b x^3 + a x - F
 
-    v, x = jax.vmap(refine)(samples[idx], samples[idx + 1])
-    valid = jnp.arange(max_folds) < count
-    return jnp.where(valid, v, jnp.nan), jnp.where(valid, x, jnp.nan), count
+    v, x = jax.vmap(refine)(*crossings.brackets(samples, found))
+    return jnp.where(found.valid, v, jnp.nan), jnp.where(found.valid, x, jnp.nan), found.count
 
 
 class Duffing(Model):
@@ -74,9 +66,16 @@ class Duffing(Model):
         ),
         "stability": (
             Variable("eig_re", ("branch", "mode"), F8, "real part of the characteristic roots r"),
-            Variable("eig_im", ("branch", "mode"), F8, "imaginary part of the characteristic roots"),
-            Variable("stable", ("branch",), I1, "1 stable, 0 unstable, -1 not a real equilibrium",
-                     flags=((1, "stable"), (0, "unstable"), (-1, "not_a_real_equilibrium"))),
+            Variable(
+                "eig_im", ("branch", "mode"), F8, "imaginary part of the characteristic roots"
+            ),
+            Variable(
+                "stable",
+                ("branch",),
+                I1,
+                "1 stable, 0 unstable, -1 not a real equilibrium",
+                flags=((1, "stable"), (0, "unstable"), (-1, "not_a_real_equilibrium")),
+            ),
         ),
         "folds": (
             Variable("fold_{axis}", ("fold",), F8, "saddle-node values of {axis} (discriminant 0)"),
@@ -84,7 +83,7 @@ class Duffing(Model):
             Variable("fold_{axis}_count", (), I4, "number of saddle-nodes found along {axis}"),
         ),
         "trajectories": shared.trajectory_variables(
-            "x(t) of the Duffing equation; NaN after the solve stopped"
+            "x(t) of the Duffing equation; NaN after the solve stopped", singular="never"
         ),
     }
     example = """\
@@ -108,20 +107,28 @@ trajectories: {t1: 1.0, saveat: {num: 5}, x0: {values: [0.5]}, xdot0: {values: [
         for v in self.variables[kind]:
             name = v.name.format(axis=cfg.fold_axis)
             unit = self.parameters[cfg.fold_axis].unit if v.name == "fold_{axis}" else v.units
-            out.append(dataclasses.replace(v, name=name, long_name=v.long_name.format(
-                axis=cfg.fold_axis), units=unit))
+            out.append(
+                dataclasses.replace(
+                    v, name=name, long_name=v.long_name.format(axis=cfg.fold_axis), units=unit
+                )
+            )
         return tuple(out)
 
     def layout(self, cfg) -> ModelLayout:
         coords, groups, statics = [], [], []
-        grid_vars = [v for k in ("equilibria", "stability") if k in cfg.compute
-                     for v in self.variables[k]]
+        grid_vars = [
+            v for k in ("equilibria", "stability") if k in cfg.compute for v in self.variables[k]
+        ]
         if grid_vars:
             coords += [
-                Coordinate("branch", np.arange(eq.N_BRANCHES, dtype=np.int32),
-                           {"long_name": self.dims["branch"]}),
-                Coordinate("mode", np.arange(eq.N_MODES, dtype=np.int32),
-                           {"long_name": self.dims["mode"]}),
+                Coordinate(
+                    "branch",
+                    np.arange(eq.N_BRANCHES, dtype=np.int32),
+                    {"long_name": self.dims["branch"]},
+                ),
+                Coordinate(
+                    "mode", np.arange(eq.N_MODES, dtype=np.int32), {"long_name": self.dims["mode"]}
+                ),
             ]
             groups.append(shared.grid_group(cfg, grid_vars))
         if "folds" in cfg.compute:
@@ -152,13 +159,15 @@ trajectories: {t1: 1.0, saveat: {num: 5}, x0: {values: [0.5]}, xdot0: {values: [
             axis, others = cfg.fold_axis, tuple(n for n in names if n != cfg.fold_axis)
 
             def line(values, samples, fixed):
-                v, x, n = _fold_on_line(shared.with_values(fixed, others, values), axis, samples,
-                                        cfg.max_folds)
+                v, x, n = _fold_on_line(
+                    shared.with_values(fixed, others, values), axis, samples, cfg.max_folds
+                )
                 return {f"fold_{axis}": v, f"fold_{axis}_x": x, f"fold_{axis}_count": n}
 
             samples = jnp.asarray(shared.fold_samples(cfg))
-            return GroupKernel(jax.vmap(line, in_axes=(0, None, None)), (samples, fixed),
-                               shared.fold_inputs(cfg))
+            return GroupKernel(
+                jax.vmap(line, in_axes=(0, None, None)), (samples, fixed), shared.fold_inputs(cfg)
+            )
         if group.name == "traj":
             return shared.trajectory_kernel(cfg, self.system(), fixed, squeeze=True)
         raise ValueError(f"unknown group {group.name!r}")
@@ -169,8 +178,9 @@ trajectories: {t1: 1.0, saveat: {num: 5}, x0: {values: [0.5]}, xdot0: {values: [
         def equilibria(p):
             return jnp.stack(eq.analyze(p)["x"])[:, None]
 
-        return System(dof=1, field=eq.vector_field, singular=lambda x, p: jnp.ones(()),
-                      equilibria=equilibria)
+        return System(
+            dof=1, field=eq.vector_field, singular=lambda x, p: jnp.ones(()), equilibria=equilibria
+        )
 
     def residual(self, options=None) -> Residual:
         return Residual(
@@ -192,21 +202,35 @@ trajectories: {t1: 1.0, saveat: {num: 5}, x0: {values: [0.5]}, xdot0: {values: [
             if a["stable"][k] < 0:
                 continue
             roots = [[_num(a["eig_re"][k][m]), _num(a["eig_im"][k][m])] for m in range(2)]
-            rows.append({"x": float(a["x"][k]), "branch": k, "stable": bool(a["stable"][k] == 1),
-                         "eigenvalues": roots})
+            rows.append(
+                {
+                    "x": float(a["x"][k]),
+                    "branch": k,
+                    "stable": bool(a["stable"][k] == 1),
+                    "eigenvalues": roots,
+                }
+            )
         rows.sort(key=lambda r: (r["x"], r["branch"]))
         return {"model": self.name, "params": p.to_dict(), "equilibria": rows}
 
     def format_point(self, report):
         params = " ".join(f"{k}={v:g}" for k, v in report["params"].items())
-        lines = [f"{self.description}: equilibria and linear stability", f"parameters: {params}",
-                 f"{'x_eq':>14}  {'branch':>6}  {'stable':>6}  {'r1':>28}  {'r2':>28}"]
+        lines = [
+            f"{self.description}: equilibria and linear stability",
+            f"parameters: {params}",
+            f"{'x_eq':>14}  {'branch':>6}  {'stable':>6}  {'r1':>28}  {'r2':>28}",
+        ]
         for row in report["equilibria"]:
-            roots = [f"{re:.8g} {'+' if im >= 0 else '-'} {abs(im):.8g}i".rjust(28)
-                     for re, im in ((v if v is not None else math.nan for v in e)
-                                    for e in row["eigenvalues"])]
-            lines.append(f"{row['x']:>14.10g}  {row['branch']:>6}  "
-                         f"{'yes' if row['stable'] else 'no':>6}  {roots[0]}  {roots[1]}")
+            roots = [
+                f"{re:.8g} {'+' if im >= 0 else '-'} {abs(im):.8g}i".rjust(28)
+                for re, im in (
+                    (v if v is not None else math.nan for v in e) for e in row["eigenvalues"]
+                )
+            ]
+            lines.append(
+                f"{row['x']:>14.10g}  {row['branch']:>6}  "
+                f"{'yes' if row['stable'] else 'no':>6}  {roots[0]}  {roots[1]}"
+            )
         return "\n".join(lines)
 
     def scan(self, p, axis, start, stop, num, options):
@@ -215,22 +239,27 @@ trajectories: {t1: 1.0, saveat: {num: 5}, x0: {values: [0.5]}, xdot0: {values: [
         self.check(axis, np.array([start, stop]))
         samples = jnp.linspace(start, stop, num)
         v, x, count = jax.jit(lambda q: _fold_on_line(q, axis, samples, 8))(p)
-        events = [Event(float(a), "fold", float(b), (1, 2) if b < 0 else (0, 1), "saddle_node")
-                  for a, b in zip(np.asarray(v)[: int(count)], np.asarray(x)[: int(count)],
-                                  strict=True)]
+        events = [
+            Event(float(a), "fold", float(b), (1, 2) if b < 0 else (0, 1), "saddle_node")
+            for a, b in zip(np.asarray(v)[: int(count)], np.asarray(x)[: int(count)], strict=True)
+        ]
         at = jax.jit(jax.vmap(lambda s: _stack_branches(dataclasses.replace(p, **{axis: s}))))
         xs, _, st = (np.asarray(a) for a in at(samples))
         for k in range(eq.N_BRANCHES):
-            for i in np.flatnonzero((st[:-1, k] >= 0) & (st[1:, k] >= 0) & (st[:-1, k] != st[1:, k])):
-                lo, hi = float(samples[i]), float(samples[i + 1])
-                for _ in range(BISECTIONS):
-                    mid = 0.5 * (lo + hi)
-                    s_mid = int(np.asarray(_stack_branches(dataclasses.replace(p, **{axis: mid}))[2])[k])
-                    lo, hi = (mid, hi) if s_mid == st[i, k] else (lo, mid)
-                mid = 0.5 * (lo + hi)
-                xk = float(np.asarray(_stack_branches(dataclasses.replace(p, **{axis: mid}))[0])[k])
-                events.append(Event(mid, "stability_change", xk, k, "real",
-                                    bool(st[i + 1, k] == 1)))
+            real = (st[:-1, k] >= 0) & (st[1:, k] >= 0)
+            for i in np.flatnonzero(real & (st[:-1, k] != st[1:, k])):
+
+                def stable(v, k=k):
+                    return _stack_branches(dataclasses.replace(p, **{axis: v}))[2][k] == 1
+
+                lo, hi = jax.jit(lambda a, b, f=stable: crossings.bisect(f, a, b, BISECTIONS))(
+                    samples[i], samples[i + 1]
+                )
+                mid = float(crossings.midpoint(lo, hi))
+                xk = float(_stack_branches(dataclasses.replace(p, **{axis: mid}))[0][k])
+                events.append(
+                    Event(mid, "stability_change", xk, k, "real", bool(st[i + 1, k] == 1))
+                )
         return sorted(events, key=lambda e: e.value)
 
 

@@ -39,8 +39,8 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from hosejax.numerics import linear
 from hosejax.models.tube3.params import Tube3Params
+from hosejax.numerics import linear
 
 __all__ = [
     "MPoint",
@@ -255,8 +255,8 @@ def singular_indicator(model: MPoint, x, p: Tube3Params):
 
 def system(model: MPoint, starts, search):
     """The model as a `hosejax.integrate.trajectories.System` (equilibria from the same search)."""
-    from hosejax.numerics.roots import find_roots
     from hosejax.integrate.trajectories import System
+    from hosejax.numerics.roots import find_roots
 
     def equilibria(p):
         return find_roots(

@@ -23,11 +23,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hosejax.models.mpoint import equations as mpoint
 from hosejax.models.tube3.events import Event, _at
+from hosejax.models.tube3.params import Tube3Params
 from hosejax.numerics import crossings
 from hosejax.numerics.roots import Search, newton
-from hosejax.models.mpoint import equations as mpoint
-from hosejax.models.tube3.params import Tube3Params
 
 __all__ = ["scan"]
 

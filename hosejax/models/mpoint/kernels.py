@@ -37,36 +37,6 @@ DIM_DOCS = {
 }
 
 
-def variables(cfg: SweepConfig):
-    from hosejax.model import Variable
-
-    f8, i1, i4 = np.dtype("f8"), np.dtype("i1"), np.dtype("i4")
-    out = [
-        Variable(
-            "x_eq", ("branch", "dof"), f8, "equilibrium x_1..x_{n-1} of (4.9) (NaN: no more found)"
-        ),
-        Variable("eq_residual", ("branch",), f8, "max |R(x_eq, 0, 0)| of the equilibrium"),
-        Variable(
-            "n_equilibria", (), i4, "distinct equilibria found in the box (may exceed branch)"
-        ),
-        Variable("n_converged", (), i4, "Newton starts that converged"),
-    ]
-    if "stability" in cfg.compute:
-        out += [
-            Variable(
-                "eig_re",
-                ("branch", "mode"),
-                f8,
-                "real part of the eigenvalues of the linearization",
-            ),
-            Variable("eig_im", ("branch", "mode"), f8, "imaginary part of the eigenvalues"),
-            Variable(
-                "stable", ("branch",), i1, "1 stable (every Re < 0), 0 unstable, -1 no equilibrium"
-            ),
-        ]
-    return tuple(out)
-
-
 def make_grid_kernel(cfg: SweepConfig):
     from hosejax.models.shared import with_values as _with_values
 
@@ -99,33 +69,6 @@ def make_grid_kernel(cfg: SweepConfig):
         if with_stability:
             out.update(eig_re=a["eig_re"], eig_im=a["eig_im"], stable=a["stable"])
         return out
-
-    return jax.vmap(one, in_axes=(0, None))
-
-
-def trajectory_variables(cfg: SweepConfig):
-    from hosejax.models.shared import trajectory_variables as variables
-
-    return variables("x_i(tau) of (4.9); NaN after the solve stopped", ("dof",))
-
-
-def make_trajectory_kernel(cfg: SweepConfig):
-    """Initial conditions: every dof starts at x0 with velocity xdot0 (a uniform stretch)."""
-    from hosejax.integrate import trajectories
-    from hosejax.models.shared import with_values as _with_values
-
-    model = model_of(cfg)
-    names = cfg.axis_names
-    settings = trajectories.Settings.from_spec(cfg.trajectories)
-    sys = mpoint.system(model, jnp.asarray(cfg.search.start_points(model.dof)), cfg.search)
-    n, d = len(names), model.dof
-
-    def one(row, fixed):
-        p = _with_values(fixed, names, row[:n])
-        out = trajectories.solve_system(
-            sys, jnp.full(d, row[n]), jnp.full(d, row[n + 1]), p, settings
-        )
-        return {f"traj_{k}": v for k, v in out.items()}
 
     return jax.vmap(one, in_axes=(0, None))
 
@@ -216,7 +159,9 @@ def make_refinement_kernel(cfg: SweepConfig, n_segments: int):
         fewer = crossings.locate((n_stable[1:] < n_stable[:-1]) & complex_up[1:], 1)
         kh = fewer.index[0]
 
-        def still_stable(mid):  # refine between the two samples: is the stable count still that at lo?
+        def still_stable(
+            mid,
+        ):  # refine between the two samples: is the stable count still that at lo?
             am = mpoint.analyze(model, dataclasses.replace(base, **{axis: mid}), starts, search)
             return jnp.sum(am["stable"] == 1) >= n_stable[kh]
 

@@ -20,12 +20,19 @@ SCALINGS = ("fixed_h", "fixed_length")
 SEARCH_FIELDS = (
     Setting("box", "positive", "search equilibria with |x_i| <= box", 12.0),
     Setting("starts", "whole", "Newton starts in the box", 256, minimum=1),
-    Setting("method", "choice", "how the starts fill the box", "halton", choices=("halton", "grid")),
+    Setting(
+        "method", "choice", "how the starts fill the box", "halton", choices=("halton", "grid")
+    ),
     Setting("max_iterations", "whole", "Newton iterations per start", 40, minimum=1),
     Setting("ftol", "positive", "converged when max |R| falls below this", 1e-10),
     Setting("xtol", "positive", "two roots closer than this are the same", 1e-6),
-    Setting("max_roots", "whole", "size of the branch dimension (more found: n_equilibria says)",
-            16, minimum=1),
+    Setting(
+        "max_roots",
+        "whole",
+        "size of the branch dimension (more found: n_equilibria says)",
+        16,
+        minimum=1,
+    ),
 )
 
 
@@ -66,54 +73,121 @@ class MPoint(Model):
     compute = ("equilibria", "stability", "trajectories")
     default_compute = ("equilibria", "stability")
     settings = (
-        Setting("study", "choice", "`refinement`: the study over segment counts (then n_segments "
-                "is a list)", None, choices=("refinement",), parse=_study),
-        Setting("n_segments", "whole", "number of segments n (n - 1 dofs; a list for the study)",
-                REQUIRED, minimum=2, parse=_n_segments),
-        Setting("mu_closure", "choice", "pressure multipliers: uniform (4.7) or momentum (2.50)",
-                "uniform", choices=("uniform", "momentum")),
-        Setting("search", "block", "the multi-start Newton search for equilibria", None,
-                fields=SEARCH_FIELDS, build=Search),
-        Setting("scalings", "choice_list", "the study's scalings: fixed_h, fixed_length (h = L/n)",
-                SCALINGS, choices=SCALINGS, parse=_scalings),
+        Setting(
+            "study",
+            "choice",
+            "`refinement`: the study over segment counts (then n_segments is a list)",
+            None,
+            choices=("refinement",),
+            parse=_study,
+        ),
+        Setting(
+            "n_segments",
+            "whole",
+            "number of segments n (n - 1 dofs; a list for the study)",
+            REQUIRED,
+            minimum=2,
+            parse=_n_segments,
+        ),
+        Setting(
+            "mu_closure",
+            "choice",
+            "pressure multipliers: uniform (4.7) or momentum (2.50)",
+            "uniform",
+            choices=("uniform", "momentum"),
+        ),
+        Setting(
+            "search",
+            "block",
+            "the multi-start Newton search for equilibria",
+            None,
+            fields=SEARCH_FIELDS,
+            build=Search,
+        ),
+        Setting(
+            "scalings",
+            "choice_list",
+            "the study's scalings: fixed_h, fixed_length (h = L/n)",
+            SCALINGS,
+            choices=SCALINGS,
+            parse=_scalings,
+        ),
     )
     point_options = (
-        Setting("n_segments", "whole", "mpoint: number of segments (>= 2; N - 1 dofs)", None,
-                minimum=2),
-        Setting("mu_closure", "choice", "mpoint: pressure multipliers (default uniform)", "uniform",
-                choices=("uniform", "momentum")),
-        Setting("starts", "whole", "mpoint: Newton starts in the search box (default 256)", 256,
-                minimum=1),
+        Setting(
+            "n_segments", "whole", "mpoint: number of segments (>= 2; N - 1 dofs)", None, minimum=2
+        ),
+        Setting(
+            "mu_closure",
+            "choice",
+            "mpoint: pressure multipliers (default uniform)",
+            "uniform",
+            choices=("uniform", "momentum"),
+        ),
+        Setting(
+            "starts",
+            "whole",
+            "mpoint: Newton starts in the search box (default 256)",
+            256,
+            minimum=1,
+        ),
         Setting("box", "positive", "mpoint: search equilibria with |x_i| <= B (default 12)", 12.0),
-        Setting("max_roots", "whole", "mpoint: report at most K equilibria (default 64)", 64,
-                minimum=1),
+        Setting(
+            "max_roots", "whole", "mpoint: report at most K equilibria (default 64)", 64, minimum=1
+        ),
     )
     fit_settings = (
         Setting("n_segments", "whole", "number of segments n (n - 1 dofs)", 3, minimum=2),
-        Setting("mu_closure", "choice", "pressure multipliers: uniform (4.7) or momentum (2.50)",
-                "uniform", choices=("uniform", "momentum")),
-        Setting("search", "block", "the multi-start Newton search for equilibria", None,
-                fields=SEARCH_FIELDS, build=Search),
+        Setting(
+            "mu_closure",
+            "choice",
+            "pressure multipliers: uniform (4.7) or momentum (2.50)",
+            "uniform",
+            choices=("uniform", "momentum"),
+        ),
+        Setting(
+            "search",
+            "block",
+            "the multi-start Newton search for equilibria",
+            None,
+            fields=SEARCH_FIELDS,
+            build=Search,
+        ),
     )
     scan_samples = 201
     legacy_semantic_keys = ("mpoint",)
     variables = {
         "equilibria": (
-            Variable("x_eq", ("branch", "dof"), F8,
-                     "equilibrium x_1..x_{n-1} of (4.9) (NaN: no more found)"),
+            Variable(
+                "x_eq",
+                ("branch", "dof"),
+                F8,
+                "equilibrium x_1..x_{n-1} of (4.9) (NaN: no more found)",
+            ),
             Variable("eq_residual", ("branch",), F8, "max |R(x_eq, 0, 0)| of the equilibrium"),
-            Variable("n_equilibria", (), I4, "distinct equilibria found in the box (may exceed branch)"),
+            Variable(
+                "n_equilibria", (), I4, "distinct equilibria found in the box (may exceed branch)"
+            ),
             Variable("n_converged", (), I4, "Newton starts that converged"),
         ),
         "stability": (
-            Variable("eig_re", ("branch", "mode"), F8,
-                     "real part of the eigenvalues of the linearization"),
+            Variable(
+                "eig_re",
+                ("branch", "mode"),
+                F8,
+                "real part of the eigenvalues of the linearization",
+            ),
             Variable("eig_im", ("branch", "mode"), F8, "imaginary part of the eigenvalues"),
-            Variable("stable", ("branch",), I1,
-                     "1 stable (every Re < 0), 0 unstable, -1 no equilibrium", flags=STABLE_FLAGS),
+            Variable(
+                "stable",
+                ("branch",),
+                I1,
+                "1 stable (every Re < 0), 0 unstable, -1 no equilibrium",
+                flags=STABLE_FLAGS,
+            ),
         ),
         "trajectories": shared.trajectory_variables(
-            "x_i(tau) of (4.9); NaN after the solve stopped", ("dof",)
+            "x_i(tau) of (4.9); NaN after the solve stopped", ("dof",), "A + 1 + beta Z x reached 0"
         ),
     }
     dims = {
@@ -158,9 +232,10 @@ trajectories: {t1: 0.5, saveat: {num: 3}, x0: {values: [0.0]}, xdot0: {values: [
         else:
             settings["n_segments_list"] = ()
             settings["scalings"] = ()
-        if settings["search"].method == "halton" and max(
-            (settings["n_segments"], *settings["n_segments_list"])
-        ) - 1 > 44:
+        if (
+            settings["search"].method == "halton"
+            and max((settings["n_segments"], *settings["n_segments_list"])) - 1 > 44
+        ):
             raise reader.error(
                 ("n_segments",), "halton starts support up to 45 segments; use search.method: grid"
             )
@@ -182,10 +257,16 @@ trajectories: {t1: 0.5, saveat: {num: 3}, x0: {values: [0.0]}, xdot0: {values: [
 
         if cfg.study == "refinement":
             coords = (
-                Coordinate("n_segments", np.asarray(cfg.n_segments_list, np.int32),
-                           {"long_name": "number of segments n of the m-point tube"}),
-                Coordinate("scaling", np.array(cfg.scalings, dtype=object),
-                           {"long_name": "fixed_h: h as given; fixed_length: h = L/n, L = n_0 h"}),
+                Coordinate(
+                    "n_segments",
+                    np.asarray(cfg.n_segments_list, np.int32),
+                    {"long_name": "number of segments n of the m-point tube"},
+                ),
+                Coordinate(
+                    "scaling",
+                    np.array(cfg.scalings, dtype=object),
+                    {"long_name": "fixed_h: h as given; fixed_length: h = L/n, L = n_0 h"},
+                ),
             )
             group = Group(
                 "refine",
@@ -198,7 +279,11 @@ trajectories: {t1: 0.5, saveat: {num: 3}, x0: {values: [0.0]}, xdot0: {values: [
                 single_device=True,
             )
             return ModelLayout(coords, (group,))
-        grid_vars = kernels.variables(cfg) if "equilibria" in cfg.compute else ()
+        grid_vars = ()
+        if "equilibria" in cfg.compute:
+            grid_vars = self.variables["equilibria"]
+            if "stability" in cfg.compute:
+                grid_vars += self.variables["stability"]
         coords, groups, statics = [], [], []
         for dim, n in kernels.dims(cfg).items():
             if dim == "branch" and not grid_vars:
@@ -290,14 +375,24 @@ trajectories: {t1: 0.5, saveat: {num: 3}, x0: {values: [0.0]}, xdot0: {values: [
     def event_scan(self, p, axis, start, stop, options):
         from hosejax.models.mpoint import events
 
-        return events.scan(self.structure(options), p, axis, start, stop, num=self.scan_samples,
-                           search=_get(options, "search"))
+        return events.scan(
+            self.structure(options),
+            p,
+            axis,
+            start,
+            stop,
+            num=self.scan_samples,
+            search=_get(options, "search"),
+        )
 
     def title(self, options):
         return f"{_get(options, 'n_segments')}-segment tube (4.9), mu closure {_get(options, 'mu_closure')}"
 
     def describe_options(self, options):
-        return {"n_segments": _get(options, "n_segments"), "mu_closure": _get(options, "mu_closure")}
+        return {
+            "n_segments": _get(options, "n_segments"),
+            "mu_closure": _get(options, "mu_closure"),
+        }
 
     def point(self, p, options):
         from hosejax.models.mpoint import report

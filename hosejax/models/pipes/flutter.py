@@ -11,12 +11,11 @@ velocity u_cf is the first destabilizing crossing; later crossings are the resta
 A sample counts as stable when g ≤ `tol`·(1 + |λ|max) (at u = 0 an undamped pipe has g = 0 exactly).
 
 The search runs in JAX (`hosejax.numerics.crossings`, as the sweep kernel `hosejax.models.pipes.kernels`
-does it): one jitted function samples g, locates every sign change and bisects each `_BISECTIONS` times,
-which reaches one ulp from any sample spacing (further steps then change nothing, so the bracket is the
-same as bisecting until the midpoint rounds to an end). `eig` is the caller's function of a float
-returning the eigenvalues as an array (numpy's LAPACK, or a jitted JAX function): it is called from the
-compiled search through `jax.pure_callback`, so the eigenvalues are exactly those of `eig`, and the search
-compiles once per sample count and eigenvalue count, not once per call.
+does it): one jitted function samples g and locates every sign change, another bisects each until the
+midpoint rounds to an end of the bracket (one ulp), at most `_BISECTIONS` times. `eig` is the caller's
+function of a float returning the eigenvalues as an array (numpy's LAPACK, or a jitted JAX function): it
+is called from the compiled search through `jax.pure_callback`, so the eigenvalues are exactly those of
+`eig`, and the search compiles once per sample count and number of eigenvalues, not once per call.
 """
 
 from __future__ import annotations
@@ -60,36 +59,37 @@ def _growth(eig: Callable, u: float, tol: float):
 
 
 def _host_eig(token, u):
-    return np.asarray(_EIGS[int(token)](np.float64(u)), dtype=np.complex128)
+    """`eig` of the search `token` at every u (any shape: a batch of samples, or one value)."""
+    eig, u = _EIGS[int(np.ravel(token)[0])], np.asarray(u)
+    # JAX sets a default device inside callbacks: a jitted `eig` would compile again for that context
+    with jax.default_device(None):
+        out = [np.asarray(eig(np.float64(v)), dtype=np.complex128) for v in u.ravel()]
+    return np.stack(out).reshape(u.shape + out[0].shape)
+
+
+def _eig(token, shape):
+    """`_EIGS[token]` as a JAX function of u (through `jax.pure_callback`)."""
+    spec = jax.ShapeDtypeStruct(shape, jnp.complex128)
+    # batched (the samples): one call that loops over the batch on the host
+    return lambda u: jax.pure_callback(_host_eig, spec, token, u, vmap_method="expand_dims")
 
 
 @partial(jax.jit, static_argnames="shape")
-def _search(us, tol, token, shape):
-    """Every crossing on the samples `us` (slots of one per bracket; u NaN where none): (u, λ, unstable
-    below) per slot and the count. `eig` is `_EIGS[token]`, returning `shape` eigenvalues."""
-    spec = jax.ShapeDtypeStruct(shape, jnp.complex128)
+def _locate(us, tol, token, shape):
+    """Whether each sample is unstable, and every bracket [us[i], us[i + 1]] where that changes."""
+    unstable = jax.vmap(lambda u: _growth(_eig(token, shape), u, tol)[0] > 0)(us)
+    return unstable, _crossings.sign_changes(unstable, max_crossings=max(us.shape[0] - 1, 1))
 
-    def lam_of(u):
-        return jax.pure_callback(_host_eig, spec, token, u, vmap_method="sequential")
 
-    def unstable_at(u):
-        return _growth(lam_of, u, tol)[0] > 0
-
-    unstable = jax.vmap(unstable_at)(us)
-    found = _crossings.sign_changes(unstable, max_crossings=max(us.shape[0] - 1, 1))
-
-    def refine(i):
-        below = unstable[i]  # unstable below the crossing
-        lo, hi = _crossings.bisect(unstable_at, us[i], us[i + 1], _BISECTIONS, below)
-        # the eigenvalue that crosses: the leading one just on the unstable side
-        lam = _growth(lam_of, jnp.where(below, lo, hi), tol)[1]
-        return _crossings.midpoint(lo, hi), lam, below
-
-    def slot(i, valid):  # only the slots that hold a crossing are refined
-        empty = (jnp.float64(jnp.nan), jnp.complex128(jnp.nan), jnp.bool_(False))
-        return jax.lax.cond(valid, refine, lambda _: empty, i)
-
-    return jax.lax.map(lambda a: slot(*a), (found.index, found.valid)), found.count
+@partial(jax.jit, static_argnames="shape")
+def _refine(lo, hi, below, tol, token, shape):
+    """The crossing in [lo, hi] (`below`: unstable at lo) and the leading λ just on its unstable side
+    (the eigenvalue that crosses)."""
+    eig = _eig(token, shape)
+    lo, hi = _crossings.bisect(
+        lambda u: _growth(eig, u, tol)[0] > 0, lo, hi, _BISECTIONS, below, stop_at_ulp=True
+    )
+    return _crossings.midpoint(lo, hi), _growth(eig, jnp.where(below, lo, hi), tol)[1]
 
 
 def crossings(
@@ -105,15 +105,16 @@ def crossings(
     token = next(_TOKENS)
     _EIGS[token] = eig
     try:
-        found = _search(jnp.asarray(us), jnp.float64(tol), jnp.int32(token), shape)
-        (u, lam, below), count = jax.device_get(found)
+        args = (jnp.float64(tol), jnp.int32(token), shape)
+        unstable, found = jax.device_get(_locate(jnp.asarray(us), *args))
+        out = []
+        for i in found.index[: found.count]:
+            u, lam = jax.device_get(_refine(us[i], us[i + 1], unstable[i], *args))
+            omega = abs(float(lam.imag))
+            kind = "flutter" if omega > 1e-6 * (1.0 + abs(lam)) else "divergence"
+            out.append(Crossing(float(u), kind, omega, not bool(unstable[i])))
     finally:
         del _EIGS[token]
-    out = []
-    for n in range(int(count)):
-        omega = abs(float(lam[n].imag))
-        kind = "flutter" if omega > 1e-6 * (1.0 + abs(lam[n])) else "divergence"
-        out.append(Crossing(float(u[n]), kind, omega, not bool(below[n])))
     return out
 
 

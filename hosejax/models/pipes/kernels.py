@@ -17,9 +17,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hosejax.model import Variable
 from hosejax.models.pipes import articulated as ar
 from hosejax.numerics import crossings, linear
-from hosejax.model import Variable
 
 DIM_DOCS = {
     "lc_time": "sample of the nonlinear run (times in the variable lc_t)",

@@ -9,6 +9,7 @@ import numpy as np
 
 from hosejax.model import Coordinate, Model, ModelLayout
 from hosejax.models import shared
+from hosejax.models.pipes import report
 from hosejax.models.pipes.articulated import PARAMETERS, PipeParams
 from hosejax.settings import Setting
 
@@ -38,7 +39,9 @@ class CycleSpec:
 def _e(reader, path, value, values):
     e = reader.positive(path, value)
     if e > 1:
-        raise reader.error(path, f"the last tube's length in units of l must be in (0, 1], got {e:g}")
+        raise reader.error(
+            path, f"the last tube's length in units of l must be in (0, 1], got {e:g}"
+        )
     return e
 
 
@@ -120,6 +123,11 @@ class _Pipe(Model):
 
         return report.critical_flows(self.name, values, options)
 
+    def format_critical_flows(self, record):
+        from hosejax.models.pipes import report
+
+        return report.format_critical_flows(record)
+
 
 class ArticulatedPipe(_Pipe):
     """N rigid tubes joined by rotational springs (Benjamin 1961), the last e·l long."""
@@ -129,12 +137,21 @@ class ArticulatedPipe(_Pipe):
     compute = ("stability", "critical_flow", "limit_cycle")
     settings = (
         Setting("n_joints", "whole", "number of joints N (N tubes)", 8, minimum=1),
-        Setting("e", "number", "the last tube's length in units of l, in (0, 1]", 0.5,
-                minimum=0.0, exclusive=True, maximum=1.0, parse=_e),
+        Setting(
+            "e",
+            "number",
+            "the last tube's length in units of l, in (0, 1]",
+            0.5,
+            minimum=0.0,
+            exclusive=True,
+            maximum=1.0,
+            parse=_e,
+        ),
         FLOW,
         CYCLE,
     )
     legacy_semantic_keys = ("articulated",)
+    point_options = report.ARTICULATED_OPTIONS
     example = """\
 model: articulated
 n_joints: 2
@@ -167,6 +184,7 @@ class ContinuumPipe(_Pipe):
     """The continuous cantilever conveying fluid, its linear equation by Galerkin on beam modes."""
 
     name = "continuum"
+    point_options = report.CONTINUUM_OPTIONS
     description = "the continuous cantilevered pipe conveying fluid (Galerkin, beam modes): flutter"
     compute = ("stability", "critical_flow")
     settings = (
@@ -190,7 +208,6 @@ critical_flow: {u_max: 12, samples: 24}
 
         n = cfg.n_modes
         return lambda par: cantilever.polynomial_matrices(par, n)
-
 
 
 def _declare(model_cls) -> dict:

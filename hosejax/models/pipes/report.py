@@ -174,18 +174,15 @@ def format_critical_flows(record: dict) -> str:
     return "\n".join(lines)
 
 
-def flapping(
-    u: float, beta: float, gamma: float, joints: int, frames: int, dt: float, settle: float
-) -> dict:
-    """The articulated pipe flapping at flow velocity `u` past its flutter boundary, as the cameras of
-    `hosejax.camera.synth` see it: ``{"truth": the centrelines (`synth.flapping_pipe`), "onset": the
-    flutter crossing (`flutter.Crossing`) below u}``.
+def flapping(u: float, beta: float, gamma: float, joints: int) -> dict:
+    """The articulated pipe that flaps at flow velocity `u`, past its flutter boundary: ``{"model":
+    the `articulated.Articulated` of `joints` joints, "params": its `PipeParams` at `u`, "onset": the
+    flutter crossing (`flutter.Crossing`) below u}``, what `hosejax.camera.synth.flapping_pipe` films.
 
     Raises `OptionError` where the pipe does not flap: the straight pipe is stable at `u` (u <= u_cf,
     or no flutter below 2u), and for a mass ratio outside (0, 1] or fewer than one joint."""
     import jax
 
-    from hosejax.camera import synth
     from hosejax.models.pipes import articulated
     from hosejax.models.pipes.flutter import critical_flow
 
@@ -203,5 +200,4 @@ def flapping(
             f"--u {u:g} does not flap: the straight pipe is stable there ({where}); choose u a few "
             "percent above u_cf (hosejax flutter --model articulated --joints N)"
         )
-    truth = synth.flapping_pipe(model, par, n_frames=frames, dt=dt, settle=settle)
-    return {"truth": truth, "onset": onset}
+    return {"model": model, "params": par, "onset": onset}

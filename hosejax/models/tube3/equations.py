@@ -32,10 +32,10 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from hosejax.numerics import polynomial
-from hosejax.numerics.stability import characteristic_coefficient_terms
-from hosejax.numerics.columns import stack_columns
 from hosejax.models.tube3.params import M0, V0, A, P, Tube3Params, Z, Z_tilde
+from hosejax.numerics import polynomial
+from hosejax.numerics.columns import stack_columns
+from hosejax.numerics.stability import characteristic_coefficient_terms
 
 __all__ = [
     "N_BRANCHES",

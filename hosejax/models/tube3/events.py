@@ -30,10 +30,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.numerics import crossings, polynomial
-from hosejax.numerics.stability import characteristic_coefficients
 from hosejax.models.tube3 import equations as tube3
 from hosejax.models.tube3.params import PARAMETER_NAMES, ParameterError, Tube3Params
+from hosejax.numerics import crossings, polynomial
+from hosejax.numerics.stability import characteristic_coefficients
 
 __all__ = ["Event", "scan", "COEFF_KINDS", "refine_fold", "fold_sign_change", "cubic_is_regular"]
 

@@ -19,7 +19,9 @@ def fold_variables(axis: str, unit: str, what: str = "discriminant of (3.45) = 0
     """The fold variables along `axis` (saddle-node values, the double root, the count)."""
     return (
         Variable(f"fold_{axis}", ("fold",), F8, f"saddle-node values of {axis} ({what})", unit),
-        Variable(f"fold_{axis}_x", ("fold",), F8, f"double root x0 at each saddle-node along {axis}"),
+        Variable(
+            f"fold_{axis}_x", ("fold",), F8, f"double root x0 at each saddle-node along {axis}"
+        ),
         Variable(
             f"fold_{axis}_count",
             (),
@@ -76,7 +78,7 @@ class Tube3(Model):
         ),
         "folds": fold_variables("{axis}", "{unit}"),
         "trajectories": shared.trajectory_variables(
-            "x(tau) of (3.38); NaN after the solve stopped"
+            "x(tau) of (3.38); NaN after the solve stopped", singular="A + 1 + beta Z x reached 0"
         ),
     }
     dims = {
@@ -116,10 +118,16 @@ trajectories: {t1: 1.0, saveat: {num: 5}, x0: {values: [0.0]}, xdot0: {values: [
         grid_vars = self._grid_variables(cfg)
         if grid_vars:
             coords += [
-                Coordinate("branch", np.arange(tube3.N_BRANCHES, dtype=np.int32),
-                           {"long_name": self.dims["branch"]}),
-                Coordinate("mode", np.arange(tube3.N_MODES, dtype=np.int32),
-                           {"long_name": self.dims["mode"]}),
+                Coordinate(
+                    "branch",
+                    np.arange(tube3.N_BRANCHES, dtype=np.int32),
+                    {"long_name": self.dims["branch"]},
+                ),
+                Coordinate(
+                    "mode",
+                    np.arange(tube3.N_MODES, dtype=np.int32),
+                    {"long_name": self.dims["mode"]},
+                ),
             ]
             groups.append(shared.grid_group(cfg, grid_vars))
         if "folds" in cfg.compute:

@@ -50,7 +50,6 @@ __all__ = [
 from hosejax.errors import ParameterError  # noqa: E402  (re-exported)
 from hosejax.model import Parameter  # noqa: E402
 
-
 #: The thesis's parameters (3.49), with u0 = 0.5 as in (3.40).
 THESIS_DEFAULTS: dict[str, float] = {
     "h": 0.1,

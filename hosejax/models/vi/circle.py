@@ -37,10 +37,9 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
-from hosejax.models.vi.oscillator import _as_float64, check_positive
-from hosejax.models.tube3.params import ParameterError
+from hosejax.model import Parameter
+from hosejax.models.vi.oscillator import _as_float64, check
 
 __all__ = [
     "CircleParams",
@@ -57,10 +56,18 @@ __all__ = [
 ]
 
 
+#: the parameters of the particle on the circle (the pytree checks these ranges)
+PARAMETERS = {
+    "m": Parameter("m", "mass", "kg", 1.0, 0.0, True),
+    "k": Parameter("k", "spring constant", "N/m", 1.0, 0.0),
+    "L": Parameter("L", "centre of the potential on the x axis", "m", 0.0),
+}
+
+
 class CircleParams(eqx.Module):
     """Mass `m` > 0, spring constant `k` >= 0 and centre offset `L` (finite) of the potential.
 
-    Float64 arrays (any shape for a batch); invalid values raise `hosejax.models.tube3.params.ParameterError` at
+    Float64 arrays (any shape for a batch); invalid values raise `hosejax.errors.ParameterError` at
     construction; fields that are JAX tracers are not checked.
     """
 
@@ -69,15 +76,7 @@ class CircleParams(eqx.Module):
     L: jax.Array = eqx.field(default=0.0, converter=_as_float64)
 
     def __check_init__(self):
-        check_positive("CircleParams", "m", self.m)
-        check_positive("CircleParams", "k", self.k, strict=False)
-        if not isinstance(self.L, jax.core.Tracer):
-            try:
-                finite = np.all(np.isfinite(np.asarray(self.L, dtype=np.float64)))
-            except (TypeError, ValueError):
-                finite = False
-            if not finite:
-                raise ParameterError(f"CircleParams.L must be a finite number; got {self.L!r}")
+        check(PARAMETERS, self)
 
 
 def potential(q, p: CircleParams):

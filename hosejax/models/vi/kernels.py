@@ -32,9 +32,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.integrate import schemes as sch
 from hosejax.integrate import variational as vi
-from hosejax.models.vi import circle, oscillator
+from hosejax.models.vi import circle, discrete, oscillator
+from hosejax.models.vi import schemes as sch
 from hosejax.spec import SweepConfig
 
 OK, FAILED_STEP, NON_FINITE, FOLDED = 0, 1, 2, 3
@@ -100,7 +100,7 @@ def _oscillator(scheme: str, p, spec):
         x, v, status = y[:, 0], y[:, 1], _status_from_state(y)
     else:
         if scheme == "del":
-            L_d, start = vi.thesis_oscillator(p), "euler"
+            L_d, start = discrete.thesis_oscillator(p), "euler"
         else:
             rule = vi.midpoint if scheme == "midpoint" else vi.trapezoid
             L_d, start = rule(oscillator.lagrangian), "legendre"
@@ -145,7 +145,7 @@ def _circle(scheme: str, p, spec):
         q, v, status = Y[:, :2], Y[:, 2:], _status_from_state(Y)
     else:
         if scheme == "del":
-            L_d = vi.thesis_circle(p)
+            L_d = discrete.thesis_circle(p)
         else:
             rule = vi.midpoint if scheme == "midpoint" else vi.trapezoid
             L_d = rule(circle.lagrangian)

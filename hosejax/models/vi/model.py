@@ -7,8 +7,9 @@ import dataclasses
 
 import numpy as np
 
-from hosejax.model import Coordinate, Group, Model, ModelLayout, Parameter
+from hosejax.model import Coordinate, Group, Model, ModelLayout
 from hosejax.models import shared
+from hosejax.models.vi import circle, oscillator
 from hosejax.models.vi.circle import CircleParams
 from hosejax.models.vi.oscillator import OscillatorParams
 from hosejax.settings import REQUIRED, Setting, got
@@ -53,17 +54,24 @@ def _integrate_block(model: str) -> Setting:
         Setting("h", "positive", "step size", REQUIRED, unit="s"),
         Setting("steps", "whole", "number of steps", REQUIRED, minimum=1),
         Setting("save_every", "whole", "keep every k-th step (must divide steps)", 1, minimum=1),
-        Setting("schemes", "choice_list", "the schemes to run", DEFAULT_SCHEMES[model],
-                choices=SCHEMES[model]),
+        Setting(
+            "schemes",
+            "choice_list",
+            "the schemes to run",
+            DEFAULT_SCHEMES[model],
+            choices=SCHEMES[model],
+        ),
         Setting("x0", "number", "oscillator: initial position", 0.0, unit="m"),
         Setting("v0", "number", "oscillator: initial velocity", 1.0, unit="m/s"),
         Setting("theta0", "number", "circle: initial angle", 0.0, unit="rad"),
         Setting("omega0", "number", "circle: initial angular velocity", 1.0, unit="rad/s"),
         Setting("tol", "positive", "Newton tolerance of the general stepper", 1e-12),
-        Setting("max_iterations", "whole", "Newton iterations of the general stepper", 20,
-                minimum=1),
-        Setting("rolling_window", "whole", "window of the energy plots' rolling mean", 100,
-                minimum=1),
+        Setting(
+            "max_iterations", "whole", "Newton iterations of the general stepper", 20, minimum=1
+        ),
+        Setting(
+            "rolling_window", "whole", "window of the energy plots' rolling mean", 100, minimum=1
+        ),
     )
 
     def parse(ctx, path, data, values):
@@ -74,7 +82,9 @@ def _integrate_block(model: str) -> Setting:
         block = ctx.mapping(path, data, tuple(f.key for f in fields))
         for key in ("h", "steps"):
             if key not in block:
-                raise ctx.error(path, f"missing key {key!r} (the step size and the number of steps)")
+                raise ctx.error(
+                    path, f"missing key {key!r} (the step size and the number of steps)"
+                )
         steps = ctx.whole((*path, "steps"), block["steps"], 1)
         save_every = ctx.whole((*path, "save_every"), block.get("save_every", 1), 1)
         if steps % save_every:
@@ -83,7 +93,9 @@ def _integrate_block(model: str) -> Setting:
         if isinstance(schemes_in, str):
             schemes_in = [schemes_in]
         if not isinstance(schemes_in, list) or not schemes_in:
-            raise ctx.error((*path, "schemes"), f"expected a list of scheme names, {got(schemes_in)}")
+            raise ctx.error(
+                (*path, "schemes"), f"expected a list of scheme names, {got(schemes_in)}"
+            )
         schemes = []
         for i, name in enumerate(schemes_in):
             if name not in SCHEMES[model]:
@@ -97,7 +109,8 @@ def _integrate_block(model: str) -> Setting:
         for key in ("x0", "v0", "theta0", "omega0"):
             if key in block and key not in allowed_ic:
                 raise ctx.error(
-                    (*path, key), f"not an initial condition of {model}; use {' and '.join(allowed_ic)}"
+                    (*path, key),
+                    f"not an initial condition of {model}; use {' and '.join(allowed_ic)}",
                 )
         return IntegrateSpec(
             h=ctx.positive((*path, "h"), block["h"]),
@@ -110,11 +123,19 @@ def _integrate_block(model: str) -> Setting:
             omega0=ctx.number((*path, "omega0"), block.get("omega0", 1.0)),
             tol=ctx.positive((*path, "tol"), block.get("tol", 1e-12)),
             max_iterations=ctx.whole((*path, "max_iterations"), block.get("max_iterations", 20), 1),
-            rolling_window=ctx.whole((*path, "rolling_window"), block.get("rolling_window", 100), 1),
+            rolling_window=ctx.whole(
+                (*path, "rolling_window"), block.get("rolling_window", 100), 1
+            ),
         )
 
-    return Setting("integrate", "block", "the schemes, the step and the initial condition",
-                   fields=fields, parse=parse, when="integrate")
+    return Setting(
+        "integrate",
+        "block",
+        "the schemes, the step and the initial condition",
+        fields=fields,
+        parse=parse,
+        when="integrate",
+    )
 
 
 class _VI(Model):
@@ -136,13 +157,20 @@ class _VI(Model):
         it = cfg.integrate
         steps = np.arange(0, it.steps + 1, it.save_every, dtype=np.int64)
         coords = (
-            Coordinate("scheme", np.array(it.schemes, dtype=object),
-                       {"long_name": self.dims["scheme"]}),
+            Coordinate(
+                "scheme", np.array(it.schemes, dtype=object), {"long_name": self.dims["scheme"]}
+            ),
             Coordinate("step", steps, {"long_name": self.dims["step"]}),
         )
         statics = (("time", ("step",), steps * it.h, {"long_name": "time t = n h", "units": "s"}),)
-        group = Group("vi", cfg.axis_names, cfg.shape, kernels.variables(cfg),
-                      kernels.per_task(cfg), "parameter points")
+        group = Group(
+            "vi",
+            cfg.axis_names,
+            cfg.shape,
+            kernels.variables(cfg),
+            kernels.per_task(cfg),
+            "parameter points",
+        )
         return ModelLayout(coords, (group,), statics)
 
     def kernel(self, cfg, group, task=0):
@@ -163,10 +191,7 @@ class Oscillator(_VI):
     name = "oscillator"
     description = "harmonic oscillator (1.16), the variational integrators of thesis §1"
     Params = OscillatorParams
-    parameters = {
-        "m": Parameter("m", "mass", "kg", 1.0, 0.0, True),
-        "k": Parameter("k", "spring constant", "N/m", 1.0, 0.0, True),
-    }
+    parameters = oscillator.PARAMETERS
     settings = (_integrate_block("oscillator"),)
     example = """\
 model: oscillator
@@ -182,11 +207,7 @@ class Circle(_VI):
     name = "circle"
     description = "particle on the unit circle in the potential k/2((x-L)^2+y^2), thesis §1.1.1"
     Params = CircleParams
-    parameters = {
-        "m": Parameter("m", "mass", "kg", 1.0, 0.0, True),
-        "k": Parameter("k", "spring constant", "N/m", 1.0, 0.0),
-        "L": Parameter("L", "centre of the potential on the x axis", "m", 0.0),
-    }
+    parameters = circle.PARAMETERS
     settings = (_integrate_block("circle"),)
     example = """\
 model: circle

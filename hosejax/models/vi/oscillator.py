@@ -16,9 +16,8 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
-from hosejax.models.tube3.params import ParameterError
+from hosejax.model import Parameter
 
 __all__ = [
     "OscillatorParams",
@@ -34,34 +33,26 @@ def _as_float64(value):
     try:
         return jnp.asarray(value, dtype=jnp.float64)
     except (TypeError, ValueError):
-        return value  # not a number: `check_positive` reports it with the parameter's name
+        return value  # not a number: the check reports it with the parameter's name
 
 
-def check_positive(cls_name: str, name: str, value, *, strict: bool = True) -> None:
-    """Raise `ParameterError` unless every element of `value` is finite and > 0 (>= 0 if not strict).
+#: the parameters of (1.16), as the model declares them (the pytree checks these ranges)
+PARAMETERS = {
+    "m": Parameter("m", "mass", "kg", 1.0, 0.0, True),
+    "k": Parameter("k", "spring constant", "N/m", 1.0, 0.0, True),
+}
 
-    Tracers (values inside `jit`/`vmap`) are not checked: validation belongs at the boundary.
-    """
-    if isinstance(value, jax.core.Tracer):
-        return
-    bound = "> 0" if strict else ">= 0"
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ParameterError(
-            f"{cls_name}.{name} must be {bound}; got {value!r}, which is not a number"
-        ) from None
-    flat = arr.reshape(-1)
-    with np.errstate(invalid="ignore"):
-        bad = ~np.isfinite(flat) | ((flat <= 0) if strict else (flat < 0))
-    if bad.any():
-        raise ParameterError(f"{cls_name}.{name} must be {bound}; got {float(flat[bad][0]):g}")
+
+def check(parameters: dict, obj) -> None:
+    """Check every field of the pytree `obj` against its `Parameter` (tracers pass)."""
+    for name, parameter in parameters.items():
+        parameter.check(getattr(obj, name))
 
 
 class OscillatorParams(eqx.Module):
     """Mass `m` > 0 and spring constant `k` > 0 of (1.16) (float64 arrays; any shape for a batch).
 
-    Out-of-range or non-finite values raise `hosejax.models.tube3.params.ParameterError` at construction; fields
+    Out-of-range or non-finite values raise `hosejax.errors.ParameterError` at construction; fields
     that are JAX tracers are not checked.
     """
 
@@ -69,8 +60,7 @@ class OscillatorParams(eqx.Module):
     k: jax.Array = eqx.field(default=1.0, converter=_as_float64)
 
     def __check_init__(self):
-        check_positive("OscillatorParams", "m", self.m)
-        check_positive("OscillatorParams", "k", self.k)
+        check(PARAMETERS, self)
 
 
 def lagrangian(q, qdot, p: OscillatorParams):

@@ -68,4 +68,4 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check hosejax tests benchmarks
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache
+	rm -rf $(VENV) build *.egg-info .pytest_cache site

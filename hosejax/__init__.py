@@ -13,8 +13,17 @@ from hosejax.devices import configure_cpu_devices  # noqa: E402
 
 configure_cpu_devices()
 
-from hosejax.models.tube3.params import THESIS_DEFAULTS, ParameterError, Tube3Params  # noqa: E402
+from hosejax.errors import ParameterError, UserError  # noqa: E402
+from hosejax.models import MODELS  # noqa: E402
+from hosejax.models.tube3.params import THESIS_DEFAULTS, Tube3Params  # noqa: E402
 
 __version__ = "0.1.0"
 
-__all__ = ["THESIS_DEFAULTS", "ParameterError", "Tube3Params", "__version__"]
+__all__ = [
+    "MODELS",
+    "THESIS_DEFAULTS",
+    "ParameterError",
+    "Tube3Params",
+    "UserError",
+    "__version__",
+]

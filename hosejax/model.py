@@ -378,6 +378,10 @@ class Model(abc.ABC):
         """The critical-flow record as lines for a terminal."""
         raise NotImplementedError(f"model {self.name} has no critical-flow search")
 
+    def motion(self, values: dict, options: dict, frames: int, dt: float, settle: float) -> dict:
+        """A simulated motion to film (`hosejax synth`): true centrelines over `frames` frames."""
+        raise NotImplementedError(f"model {self.name} has no motion to film")
+
     def plot(self, result, spec, outdir) -> list | None:
         """Draw the model's own figures of `result` into `outdir` (PNG paths), or None to leave it to
         the generic plots (which read the declared dimensions)."""

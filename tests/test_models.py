@@ -7,56 +7,55 @@ import ast
 import pathlib
 
 import h5py
-import jax
 import numpy as np
 import pytest
 
+from hosejax.model import GroupKernel
 from hosejax.models import MODELS
+from hosejax.sweep import tasks
 from hosejax.sweep.config import parse_config
 from hosejax.sweep.runner import run_sweep
-from hosejax.sweep.tasks import group_kernel, layout
+from hosejax.sweep.tasks import layout
 
 ROOT = pathlib.Path(__file__).resolve().parents[1] / "hosejax"
 SWEEPABLE = [m for m in MODELS.values() if m.example]
 
 
 @pytest.mark.parametrize("model", SWEEPABLE, ids=lambda m: m.name)
-def test_declared_variables_equal_what_the_kernels_return(model, tmp_path):
-    """Every group's kernel returns exactly its declared variables (names, shapes, dtypes), jits once
-    for every chunk, and the run writes them with the declared dims."""
-    cfg = parse_config(model.example, source=f"{model.name}.yaml")
+def test_declared_variables_equal_what_the_kernels_return(model, tmp_path, monkeypatch):
+    """A sweep of the model's example, in small chunks: every group's kernel returns exactly its
+    declared variables, is traced once for all its chunks, and the file holds every variable with
+    the declared dims and dtype."""
+    cfg = parse_config(model.example + "chunk: 1\n", source=f"{model.name}.yaml")
+    traced, returned = {}, {}
+    real = tasks.group_kernel
+
+    def counting(cfg, group, task=0):
+        gk = real(cfg, group, task)
+        key = (group.name, task if group.varying else None)
+
+        def fn(*args):
+            traced[key] = traced.get(key, 0) + 1
+            out = gk.fn(*args)
+            returned[group.name] = set(out)
+            return out
+
+        return GroupKernel(fn, gk.statics, gk.inputs)
+
+    monkeypatch.setattr(tasks, "group_kernel", counting)
+    assert run_sweep(cfg, tmp_path / "r.h5").status == "complete"
     lay = layout(cfg)
-    sizes = {c.name: len(c.values) for c in lay.coords}
-    for group in lay.groups:
-        gk = group_kernel(cfg, group, 0)
-        traces = []
-
-        def counted(*args, gk=gk, traces=traces):
-            traces.append(1)
-            return gk.fn(*args)
-
-        fn = jax.jit(counted)
-        for task in range(min(2, group.n_tasks)):
-            a, b = group.task_range(task)
-            rows = gk.inputs(a, b)
-            rows = np.concatenate([rows, np.repeat(rows[-1:], group.per_task - len(rows), 0)])
-            out = fn(rows, *gk.statics)
-        assert len(traces) == 1, f"{model.name}/{group.name} recompiled across chunks"
-        from hosejax.sweep.tasks import assemble
-
-        out = assemble(out)
-        assert set(out) == {v.name for v in group.variables}
-        for v in group.variables:
-            got = np.asarray(out[v.name])
-            assert got.dtype == v.dtype, (v.name, got.dtype, v.dtype)
-            assert got.shape == (group.per_task, *(sizes[d] for d in v.dims)), v.name
-    summary = run_sweep(cfg, tmp_path / "r.h5")
-    assert summary.status == "complete"
+    assert traced and all(n == 1 for n in traced.values()), traced
+    assert any(g.n_tasks >= 2 for g in lay.groups), "the example should give several chunks"
     with h5py.File(tmp_path / "r.h5") as f:
         for group in lay.groups:
+            assert returned[group.name] == {v.name for v in group.variables}
             for v in group.variables:
-                dims = [d[0].name.lstrip("/") for d in f[v.name].dims]
-                assert dims[len(group.base_dims) :][: len(v.dims)] == list(v.dims)
+                d = f[v.name]
+                dims = [s[0].name.lstrip("/") for s in d.dims]
+                assert dims == [*group.base_dims, *v.dims], v.name
+                assert d.dtype == v.dtype, v.name
+                assert d.shape == tuple(len(f[n]) for n in dims), v.name
 
 
 @pytest.mark.parametrize("model", list(MODELS.values()), ids=lambda m: m.name)
@@ -235,3 +234,19 @@ def test_duffing_runs_through_point_scan_and_plot(tmp_path, capsys):
     assert main(["sweep", str(config), "--quiet"]) == 0
     assert main(["plot", str(tmp_path / "d.h5"), "--out", str(tmp_path)]) == 0
     assert list(tmp_path.glob("*.png"))
+
+
+def test_the_engine_cli_fit_store_and_plots_reach_models_only_through_the_registry():
+    """Outside `hosejax/models/` a model is reached through `hosejax.models.MODELS`, never by
+    importing its folder (the package's own `__init__`, its public face, re-exports `Tube3Params`)."""
+    folders = {p.name for p in (ROOT / "models").iterdir() if (p / "__init__.py").exists()}
+    bad = []
+    for path in ROOT.rglob("*.py"):
+        rel = path.relative_to(ROOT)
+        if rel.parts[0] == "models" or str(rel) == "__init__.py":
+            continue
+        for imported in _imports(path):
+            parts = imported.split(".")
+            if parts[:2] == ["hosejax", "models"] and len(parts) > 2 and parts[2] in folders:
+                bad.append(f"{rel} imports {imported}")
+    assert not bad, bad

@@ -156,17 +156,15 @@ def run(args) -> int:
 
 def _pipe(args) -> int:
     """`--pipe`: film the simulated articulated pipe flapping past its flutter boundary."""
-    from hosejax.camera import synth
-    from hosejax.models.pipes.report import flapping
+    from hosejax.models import MODELS
 
     dt = 0.025 if args.dt is None else args.dt
     frames = 120 if args.frames is None else args.frames
     _check(frames, dt, args.noise)
-    pipe = flapping(args.u, args.beta, args.gamma, args.joints)
-    onset = pipe["onset"]
-    truth = synth.flapping_pipe(
-        pipe["model"], pipe["params"], n_frames=frames, dt=dt, settle=args.settle
-    )
+    model = next(m for m in MODELS.values() if m.offers("motion"))
+    values = {"u": args.u, "beta": args.beta, "gamma": args.gamma}
+    truth = model.motion(values, {"joints": args.joints}, frames, dt, args.settle)
+    onset = truth.pop("onset")
     _film(truth, args)
     out = Path(args.out)
     print(

@@ -162,6 +162,17 @@ critical_flow: {u_max: 12, samples: 24}
 limit_cycle: {t1: 2, samples: 32}
 """
 
+    def motion(self, values, options, frames, dt, settle):
+        """The pipe flapping at `values["u"]` past its flutter boundary, filmed: centrelines (the
+        format of `hosejax.camera.synth.rigid_rotation`) plus `omega`, `amplitude` and the `onset`."""
+        from hosejax.models.pipes import motion
+
+        pipe = report.flapping(values["u"], values["beta"], values["gamma"], options["joints"])
+        truth = motion.flapping_pipe(
+            pipe["model"], pipe["params"], n_frames=frames, dt=dt, settle=settle
+        )
+        return {**truth, "onset": pipe["onset"]}
+
     def semantic(self, cfg):
         return {
             "articulated": {

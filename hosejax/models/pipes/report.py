@@ -177,7 +177,7 @@ def format_critical_flows(record: dict) -> str:
 def flapping(u: float, beta: float, gamma: float, joints: int) -> dict:
     """The articulated pipe that flaps at flow velocity `u`, past its flutter boundary: ``{"model":
     the `articulated.Articulated` of `joints` joints, "params": its `PipeParams` at `u`, "onset": the
-    flutter crossing (`flutter.Crossing`) below u}``, what `hosejax.camera.synth.flapping_pipe` films.
+    flutter crossing (`flutter.Crossing`) below u}``, what `hosejax.models.pipes.motion.flapping_pipe` films.
 
     Raises `OptionError` where the pipe does not flap: the straight pipe is stable at `u` (u <= u_cf,
     or no flutter below 2u), and for a mass ratio outside (0, 1] or fewer than one joint."""

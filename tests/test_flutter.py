@@ -318,3 +318,38 @@ def test_bad_articulated_configs(tmp_path, body, needle):
 
     with pytest.raises(ConfigError, match=__import__("re").escape(needle)):
         parse_config(body, source="p.yaml")
+
+
+def test_continuum_sweep_equals_the_numpy_galerkin_search(tmp_path):
+    """`model: continuum` sweeps (JAX matrices polynomial in u, assembled per point in the kernel)
+    give the crossings that the search over the numpy Galerkin eigenvalues (`cantilever.eigenvalues`,
+    an independent assembly) finds, including the published 9.861 with Kelvin-Voigt damping."""
+    import h5py
+
+    _sweep(
+        tmp_path,
+        """\
+        model: continuum
+        n_modes: 14
+        params: {{alpha: 0.0189}}
+        grid:
+          beta: {{values: [0.2, 0.295, 0.65]}}
+          gamma: {{values: [0.0, 10.0]}}
+        compute: [stability, critical_flow]
+        critical_flow: {{u_max: 15, samples: 150, max_crossings: 4}}
+        output: {out}
+        """,
+    )
+    with h5py.File(tmp_path / "pipe.h5") as f:
+        for i, beta in enumerate(f["beta"][...]):
+            for j, gamma in enumerate(f["gamma"][...]):
+                want = crossings(
+                    lambda u, b=beta, g=gamma: cl.eigenvalues(u, b, g, 0.0189, n=14),
+                    15.0,
+                    u_min=1e-9,
+                    num=150,
+                )
+                n = int(f["crossing_count"][i, j])
+                assert n == len(want)
+                np.testing.assert_allclose(f["crossing_u"][i, j][:n], [c.u for c in want], rtol=1e-9)
+        assert abs(f["u_cf"][2, 1] / 9.861151006 - 1) < 1e-8  # beta 0.65, gamma 10 (hosejax flutter)

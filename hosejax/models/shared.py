@@ -12,7 +12,7 @@ import numpy as np
 
 from hosejax.grid import points, points_at
 from hosejax.integrate import trajectories
-from hosejax.model import Coordinate, Group, GroupKernel, Variable
+from hosejax.model import Coordinate, Group, GroupKernel, ModelLayout, Variable
 
 __all__ = [
     "with_values",
@@ -26,6 +26,8 @@ __all__ = [
     "trajectory_variables",
     "trajectory_layout",
     "trajectory_kernel",
+    "fold_variables",
+    "equilibrium_layout",
 ]
 
 F8, I1, I4 = np.dtype("f8"), np.dtype("i1"), np.dtype("i4")
@@ -193,3 +195,47 @@ def trajectory_kernel(cfg, system: trajectories.System, fixed, squeeze: bool) ->
         return np.concatenate([grid, x0[ic, None], v0[ic, None]], axis=1)
 
     return GroupKernel(jax.vmap(one, in_axes=(0, None)), (fixed,), inputs)
+
+
+# ---- the layout of a model with equilibria on branches (the 3-point tube, the Duffing oscillator) ----
+
+
+def fold_variables(model, cfg) -> tuple[Variable, ...]:
+    """The model's declared `folds` variables for the config's fold axis: `{axis}` in names and long
+    names becomes the axis, `{unit}` in units the axis parameter's unit."""
+    axis, unit = cfg.fold_axis, model.parameters[cfg.fold_axis].unit
+    return tuple(
+        dataclasses.replace(
+            v,
+            name=v.name.format(axis=axis),
+            long_name=v.long_name.format(axis=axis),
+            units=v.units.format(unit=unit),
+        )
+        for v in model.variables["folds"]
+    )
+
+
+def equilibrium_layout(
+    model, cfg, n_branches: int, n_modes: int, time_long_name: str
+) -> ModelLayout:
+    """Grid points (`equilibria`, `stability` on `branch` x `mode`), lines along the fold axis
+    (`folds`) and trajectories, with the variables the model declares for each kind."""
+    coords, groups, statics = [], [], []
+    grid_vars = tuple(
+        v for k in ("equilibria", "stability") if k in cfg.compute for v in model.variables[k]
+    )
+    if grid_vars:
+        for dim, n in (("branch", n_branches), ("mode", n_modes)):
+            coords.append(
+                Coordinate(dim, np.arange(n, dtype=np.int32), {"long_name": model.dims[dim]})
+            )
+        groups.append(grid_group(cfg, grid_vars))
+    if "folds" in cfg.compute:
+        coords.append(fold_coordinate(cfg, model.dims["fold"]))
+        groups.append(fold_group(cfg, fold_variables(model, cfg)))
+    if cfg.trajectories is not None:
+        tc, ts = trajectory_layout(cfg, time_long_name)
+        coords += tc
+        statics += ts
+        groups.append(trajectory_group(cfg, model.variables["trajectories"]))
+    return ModelLayout(tuple(coords), tuple(groups), tuple(statics))

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hosejax.integrate.trajectories import System
-from hosejax.model import Coordinate, Event, GroupKernel, Model, ModelLayout, Residual, Variable
+from hosejax.model import Event, GroupKernel, Model, ModelLayout, Residual, Variable
 from hosejax.models import shared
 from hosejax.models.duffing import equations as eq
 from hosejax.numerics import crossings
@@ -78,7 +78,13 @@ class Duffing(Model):
             ),
         ),
         "folds": (
-            Variable("fold_{axis}", ("fold",), F8, "saddle-node values of {axis} (discriminant 0)"),
+            Variable(
+                "fold_{axis}",
+                ("fold",),
+                F8,
+                "saddle-node values of {axis} (discriminant 0)",
+                "{unit}",
+            ),
             Variable("fold_{axis}_x", ("fold",), F8, "double root x0 at each saddle-node"),
             Variable("fold_{axis}_count", (), I4, "number of saddle-nodes found along {axis}"),
         ),
@@ -102,44 +108,8 @@ trajectories: {t1: 1.0, saveat: {num: 5}, x0: {values: [0.5]}, xdot0: {values: [
 
     # -- sweeps ------------------------------------------------------------------------------------
 
-    def _declared(self, kind, cfg):
-        out = []
-        for v in self.variables[kind]:
-            name = v.name.format(axis=cfg.fold_axis)
-            unit = self.parameters[cfg.fold_axis].unit if v.name == "fold_{axis}" else v.units
-            out.append(
-                dataclasses.replace(
-                    v, name=name, long_name=v.long_name.format(axis=cfg.fold_axis), units=unit
-                )
-            )
-        return tuple(out)
-
     def layout(self, cfg) -> ModelLayout:
-        coords, groups, statics = [], [], []
-        grid_vars = [
-            v for k in ("equilibria", "stability") if k in cfg.compute for v in self.variables[k]
-        ]
-        if grid_vars:
-            coords += [
-                Coordinate(
-                    "branch",
-                    np.arange(eq.N_BRANCHES, dtype=np.int32),
-                    {"long_name": self.dims["branch"]},
-                ),
-                Coordinate(
-                    "mode", np.arange(eq.N_MODES, dtype=np.int32), {"long_name": self.dims["mode"]}
-                ),
-            ]
-            groups.append(shared.grid_group(cfg, grid_vars))
-        if "folds" in cfg.compute:
-            coords.append(shared.fold_coordinate(cfg, self.dims["fold"]))
-            groups.append(shared.fold_group(cfg, self._declared("folds", cfg)))
-        if cfg.trajectories is not None:
-            tc, ts = shared.trajectory_layout(cfg, "time t")
-            coords += tc
-            statics += ts
-            groups.append(shared.trajectory_group(cfg, self.variables["trajectories"]))
-        return ModelLayout(tuple(coords), tuple(groups), tuple(statics))
+        return shared.equilibrium_layout(self, cfg, eq.N_BRANCHES, eq.N_MODES, "time t")
 
     def kernel(self, cfg, group, task=0):
         fixed = self.fixed_params(cfg)

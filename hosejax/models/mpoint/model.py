@@ -36,6 +36,26 @@ SEARCH_FIELDS = (
 )
 
 
+#: the settings of the tube's structure and its equilibrium search (sweeps and fits alike)
+STRUCTURE = (
+    Setting(
+        "mu_closure",
+        "choice",
+        "pressure multipliers: uniform (4.7) or momentum (2.50)",
+        "uniform",
+        choices=("uniform", "momentum"),
+    ),
+    Setting(
+        "search",
+        "block",
+        "the multi-start Newton search for equilibria",
+        None,
+        fields=SEARCH_FIELDS,
+        build=Search,
+    ),
+)
+
+
 def _n_segments(reader, path, value, values):
     if values.get("study") == "refinement":
         if not isinstance(value, list) or not value:
@@ -89,21 +109,7 @@ class MPoint(Model):
             minimum=2,
             parse=_n_segments,
         ),
-        Setting(
-            "mu_closure",
-            "choice",
-            "pressure multipliers: uniform (4.7) or momentum (2.50)",
-            "uniform",
-            choices=("uniform", "momentum"),
-        ),
-        Setting(
-            "search",
-            "block",
-            "the multi-start Newton search for equilibria",
-            None,
-            fields=SEARCH_FIELDS,
-            build=Search,
-        ),
+        *STRUCTURE,
         Setting(
             "scalings",
             "choice_list",
@@ -138,21 +144,7 @@ class MPoint(Model):
     )
     fit_settings = (
         Setting("n_segments", "whole", "number of segments n (n - 1 dofs)", 3, minimum=2),
-        Setting(
-            "mu_closure",
-            "choice",
-            "pressure multipliers: uniform (4.7) or momentum (2.50)",
-            "uniform",
-            choices=("uniform", "momentum"),
-        ),
-        Setting(
-            "search",
-            "block",
-            "the multi-start Newton search for equilibria",
-            None,
-            fields=SEARCH_FIELDS,
-            build=Search,
-        ),
+        *STRUCTURE,
     )
     scan_samples = 201
     legacy_semantic_keys = ("mpoint",)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hosejax.model import Coordinate, Model, ModelLayout, Residual, Variable
+from hosejax.model import Model, ModelLayout, Residual, Variable
 from hosejax.models import shared
 from hosejax.models.tube3 import equations as tube3
 from hosejax.models.tube3.params import PARAMETERS, Tube3Params
@@ -103,42 +103,10 @@ trajectories: {t1: 1.0, saveat: {num: 5}, x0: {values: [0.0]}, xdot0: {values: [
 
     # -- sweeps ------------------------------------------------------------------------------------
 
-    def _grid_variables(self, cfg):
-        out = []
-        for kind in ("equilibria", "stability"):
-            if kind in cfg.compute:
-                out.extend(self.variables[kind])
-        return tuple(out)
-
-    def fold_variables(self, cfg):
-        return fold_variables(cfg.fold_axis, self.parameters[cfg.fold_axis].unit)
-
     def layout(self, cfg) -> ModelLayout:
-        coords, groups, statics = [], [], []
-        grid_vars = self._grid_variables(cfg)
-        if grid_vars:
-            coords += [
-                Coordinate(
-                    "branch",
-                    np.arange(tube3.N_BRANCHES, dtype=np.int32),
-                    {"long_name": self.dims["branch"]},
-                ),
-                Coordinate(
-                    "mode",
-                    np.arange(tube3.N_MODES, dtype=np.int32),
-                    {"long_name": self.dims["mode"]},
-                ),
-            ]
-            groups.append(shared.grid_group(cfg, grid_vars))
-        if "folds" in cfg.compute:
-            coords.append(shared.fold_coordinate(cfg, self.dims["fold"]))
-            groups.append(shared.fold_group(cfg, self.fold_variables(cfg)))
-        if cfg.trajectories is not None:
-            tc, ts = shared.trajectory_layout(cfg)
-            coords += tc
-            statics += ts
-            groups.append(shared.trajectory_group(cfg, self.variables["trajectories"]))
-        return ModelLayout(tuple(coords), tuple(groups), tuple(statics))
+        return shared.equilibrium_layout(
+            self, cfg, tube3.N_BRANCHES, tube3.N_MODES, "time tau = t/T of (3.38)"
+        )
 
     def kernel(self, cfg, group, task=0):
         import jax.numpy as jnp

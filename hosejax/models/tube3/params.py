@@ -29,7 +29,6 @@ import dataclasses
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 __all__ = [
     "PARAMETER_NAMES",
@@ -48,7 +47,7 @@ __all__ = [
 
 
 from hosejax.errors import ParameterError  # noqa: E402  (re-exported)
-from hosejax.model import Parameter  # noqa: E402
+from hosejax.model import Parameter, check_parameters  # noqa: E402
 
 #: The thesis's parameters (3.49), with u0 = 0.5 as in (3.40).
 THESIS_DEFAULTS: dict[str, float] = {
@@ -93,40 +92,11 @@ def _as_float64(value):
         return value  # not a number: `check_parameter` reports it with the parameter's name
 
 
-def _describe(name: str, info: dict | None = None) -> str:
-    description, unit, valid, _, _ = (info or PARAMETER_INFO)[name]
-    return f"{name} ({description}, {unit}) must be {valid}"
-
-
-def check_parameter(name: str, value, info: dict | None = None) -> None:
-    """Raise `ParameterError` unless every element of `value` is valid for parameter `name`.
-
-    `info` is a table like `PARAMETER_INFO` (name -> description, unit, valid range as text, lower
-    bound, strict?); the 3-point tube's by default. Tracers (values inside `jit`/`vmap`) are not
-    checked: validation belongs at the boundary.
-    """
-    info = PARAMETER_INFO if info is None else info
-    if name not in info:
-        raise ParameterError(f"unknown parameter {name!r}; the parameters are: {', '.join(info)}")
-    if isinstance(value, jax.core.Tracer):
-        return
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ParameterError(
-            f"{_describe(name, info)}; got {value!r}, which is not a number"
-        ) from None
-    flat = arr.reshape(-1)
-    bad = ~np.isfinite(flat)
-    _, _, _, lower, strict = info[name]
-    if lower is not None:
-        with np.errstate(invalid="ignore"):
-            bad |= (flat <= lower) if strict else (flat < lower)
-    if bad.any():
-        first = int(np.argmax(bad))
-        index = tuple(int(i) for i in np.unravel_index(first, arr.shape))
-        where = "" if arr.ndim == 0 else f" (at index {index})"
-        raise ParameterError(f"{_describe(name, info)}; got {float(flat[first]):g}{where}")
+def check_parameter(name: str, value) -> None:
+    """Raise `ParameterError` unless every element of `value` is valid for parameter `name` (its
+    `Parameter` in `PARAMETERS`). Tracers (values inside `jit`/`vmap`) are not checked: validation
+    belongs at the boundary."""
+    check_parameters(PARAMETERS, name, value)
 
 
 def _check_names(names) -> None:

@@ -76,6 +76,7 @@ nav:
       - Pipes conveying fluid (flutter): physics/pipes.md
       - Variational integrators (§1): physics/variational.md
       - Camera and Koopman (§5): physics/camera-koopman.md
+      - The forced Duffing oscillator: physics/duffing.md
   - Reference:
       - Config files: reference/config.md
       - Result files: reference/file-format.md

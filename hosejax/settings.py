@@ -54,8 +54,13 @@ def _line_map(text: str) -> dict[tuple, int]:
     except yaml.YAMLError:
         return lines
 
+    seen: set[int] = set()
+
     def walk(node, path):
         lines.setdefault(path, node.start_mark.line + 1)
+        if id(node) in seen:  # an alias: its lines are those of its anchor (no re-walk: no blow-up)
+            return
+        seen.add(id(node))
         if isinstance(node, yaml.MappingNode):
             for key_node, value_node in node.value:
                 key = key_node.value
@@ -394,10 +399,40 @@ def read_config_text(path: Path, what: str = "a YAML config (see configs/)") -> 
         raise ConfigError(f"{path}: cannot read it ({err})") from None
 
 
+class _DuplicateKey(Exception):
+    def __init__(self, key, first: int, again: int):
+        self.key, self.first, self.again = key, first, again
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """`yaml.SafeLoader` that refuses a key given twice in one mapping (the last would win silently)."""
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            lines: dict = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=deep)
+                line = key_node.start_mark.line + 1
+                try:
+                    if key in lines:
+                        raise _DuplicateKey(key, lines[key], line)
+                    lines[key] = line
+                except TypeError:  # an unhashable key: the reader reports it
+                    continue
+        return super().construct_mapping(node, deep)
+
+
 def load_yaml(text: str, source: str):
-    """The YAML document in `text`; a syntax error raises `ConfigError` naming the line."""
+    """The YAML document in `text`; a syntax error, or a key given twice in one mapping, raises
+    `ConfigError` naming the line(s)."""
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_UniqueKeyLoader)
+    except _DuplicateKey as dup:
+        raise ConfigError(
+            f"{source}:{dup.again}: {dup.key}: given twice (also on line {dup.first}); keep one"
+        ) from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f"{source}:{mark.line + 1}" if mark is not None else source

@@ -351,5 +351,9 @@ def test_continuum_sweep_equals_the_numpy_galerkin_search(tmp_path):
                 )
                 n = int(f["crossing_count"][i, j])
                 assert n == len(want)
-                np.testing.assert_allclose(f["crossing_u"][i, j][:n], [c.u for c in want], rtol=1e-9)
-        assert abs(f["u_cf"][2, 1] / 9.861151006 - 1) < 1e-8  # beta 0.65, gamma 10 (hosejax flutter)
+                np.testing.assert_allclose(
+                    f["crossing_u"][i, j][:n], [c.u for c in want], rtol=1e-9
+                )
+        assert (
+            abs(f["u_cf"][2, 1] / 9.861151006 - 1) < 1e-8
+        )  # beta 0.65, gamma 10 (hosejax flutter)

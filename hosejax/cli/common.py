@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 
 from hosejax.errors import EXIT_FAILURE, EXIT_USAGE, UserError
 
@@ -30,8 +31,17 @@ class UsageError(UserError):
     """A mistake in the command line itself (a flag, a combination of flags): exit code 2."""
 
 
+#: what a negative number looks like on the command line (argparse's own misses -2e0 and -1e-3)
+NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$")
+
+
 class Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (argparse's own print the whole usage block)."""
+    """argparse with one-line errors (argparse's own print the whole usage block) that takes negative
+    numbers in any float form (-2, -0.5, -2e0, -1e-3) as values, not as flags."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
     def error(self, message):  # noqa: D401 - argparse API
         raise UsageError(f"{message} (see '{self.prog} --help')")

@@ -306,6 +306,10 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         if "output" in data
         else Path("sweeps") / f"{name}.h5"
     )
+    if output.suffix not in (".h5", ".nc"):
+        raise ctx.error(("output",), f"give a file name ending in .h5 or .nc, got {str(output)!r}")
+    if path is not None and output.resolve() == Path(path).resolve():
+        raise ctx.error(("output",), "the output would overwrite this config; name another file")
     plot = _parse_plot(ctx, data, model)
     settings = read_settings(ctx, data, model.settings, compute, model.name)
     settings = model.check_config(ctx, data, settings, tuple(axes), fixed)

@@ -347,9 +347,10 @@ def _check_same_config(f: h5py.File, path: Path, cfg: SweepConfig) -> None:
         stored = json.loads(book.attrs["semantic"])
         ours = cfg.semantic()
         diff = [k for k in sorted(set(stored) | set(ours)) if stored.get(k) != ours.get(k)]
+        what = ", ".join(diff) or "its stored fingerprint, which its settings no longer give"
         raise ResultError(
             f"{path}: refusing to resume: it was written by a different config "
-            f"(differs in: {', '.join(diff)}); use the config that made it, or --force to start over"
+            f"(differs in: {what}); use the config that made it, or --force to start over"
         )
 
 

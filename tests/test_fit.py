@@ -190,7 +190,9 @@ def test_noise_free_data_recover_the_parameters(tmp_path):
     _synthetic(tmp_path / "d.csv", xi=2.0, rho=9.0)
     free = "  xi: {init: 1.0, min: 0.1, max: 10.0}\n  rho: {init: 11.0, min: 1.0, max: 30.0}"
     out = tmp_path / "d_out.yaml"
-    cfg = _write(tmp_path, DATA.format(free=free, data="d.csv", out=out))
+    # rho is free here, so it is not also fixed (a parameter in both is refused)
+    text = DATA.replace("params: {{rho: 9.0}}\n", "").format(free=free, data="d.csv", out=out)
+    cfg = _write(tmp_path, text)
     assert main(["fit", str(cfg), "--quiet"]) == 0
     record = yaml.safe_load(out.read_text())
     np.testing.assert_allclose(record["fitted"]["xi"], 2.0, rtol=1e-6)

@@ -74,3 +74,46 @@ def test_a_damaged_fingerprint_says_so_on_resume(tmp_path, capsys):
     assert main(["sweep", str(config), "--resume", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "differs in: its stored fingerprint" in err and "differs in: )" not in err
+
+
+def _result(tmp_path):
+    config = tmp_path / "c.yaml"
+    out = tmp_path / "r.h5"
+    config.write_text(BASE + f"output: {out}\ncompute: [equilibria, stability]\n")
+    assert main(["sweep", str(config), "--quiet"]) == 0
+    return config, out
+
+
+def test_damaged_chunk_flags_are_reported_not_counted(tmp_path, capsys):
+    config, out = _result(tmp_path)
+    with h5py.File(out, "r+") as f:
+        f["_hosejax"]["task_done"][0] = 7
+    capsys.readouterr()
+    assert main(["info", str(out)]) == 2
+    assert (
+        "damaged bookkeeping: task_done holds values other than 0 and 1" in capsys.readouterr().err
+    )
+    assert main(["sweep", str(config), "--resume", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "damaged bookkeeping" in err and err.count("\n") == 1
+
+
+def test_a_result_with_a_variable_deleted_is_not_resumed_as_complete(tmp_path, capsys):
+    config, out = _result(tmp_path)
+    with h5py.File(out, "r+") as f:
+        del f["eig_re"]
+    capsys.readouterr()
+    assert main(["sweep", str(config), "--resume", "--quiet"]) == 2
+    assert "the variable(s) eig_re are missing" in capsys.readouterr().err
+    assert main(["sweep", str(config), "--force", "--quiet"]) == 0  # --force starts over
+
+
+def test_a_fit_parameter_both_fixed_and_free_is_refused():
+    from hosejax.inverse.config import parse_fit
+
+    text = (
+        "model: tube3\nparams: {xi: 2.0}\nfree:\n  xi: {init: 1.0, min: 0.1, max: 10}\n"
+        "target_fold: {axis: u0, value: 0.5, range: [0.1, 1.0]}\n"
+    )
+    with pytest.raises(ConfigError, match="free.xi: xi is also fixed under params"):
+        parse_fit(text, source="f.yaml")

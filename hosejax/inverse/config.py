@@ -287,6 +287,11 @@ def parse_fit(text: str, source: str = "<fit config>", path: Path | None = None)
         raise ctx.error((), "missing required key 'free' (the parameters to fit)")
     free = _free(ctx, info, data["free"])
     names = {f.name for f in free}
+    both = sorted(names & set(data.get("params") or {}))
+    if both:
+        raise ctx.error(
+            ("free", both[0]), f"{both[0]} is also fixed under params; keep only one of the two"
+        )
     targets = _targets(ctx, info, data, names)
     base = path.parent if path is not None else Path(".")
     dof = info.residual(settings).dof

@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 
 from hosejax.sweep.parts import parts_dir
-from hosejax.sweep.store import _BOOK, ResultError
+from hosejax.sweep.store import _BOOK, ResultError, check_bookkeeping
 
 __all__ = ["Result", "open_result"]
 
@@ -99,4 +99,9 @@ def open_result(path: str | Path) -> Result:
             f"{path}: one process's part of a multi-process run, not a result; assemble the result "
             f"with: hosejax merge {path.parent.parent / result}"
         )
+    try:
+        check_bookkeeping(f, path)
+    except ResultError:
+        f.close()
+        raise
     return Result(path, f)

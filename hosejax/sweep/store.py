@@ -47,6 +47,7 @@ __all__ = [
     "FORMAT_VERSION",
     "PartInfo",
     "check_resumable",
+    "check_bookkeeping",
 ]
 
 FORMAT_VERSION = 1
@@ -250,6 +251,7 @@ class ResultWriter:
             ) from None
         try:
             _check_same_config(f, path, cfg)
+            check_bookkeeping(f, path, layout)
         except ResultError:
             f.close()
             raise
@@ -337,6 +339,27 @@ class ResultWriter:
             self.file.close()
 
 
+def check_bookkeeping(f: h5py.File, path: Path, layout: Layout | None = None) -> None:
+    """Raise `ResultError` unless the file's bookkeeping is intact: every `task_done` byte 0 or 1 (as
+    many as the run has chunks) and every variable of the layout present. A damaged file is never
+    continued or called complete."""
+    where = f"{path}: damaged bookkeeping"
+    fix = "remove it or use --force to start over"
+    book = f[_BOOK]
+    if "task_done" not in book:
+        raise ResultError(f"{where} (no task_done); {fix}")
+    done = np.asarray(book["task_done"][...])
+    if done.ndim != 1 or not np.isin(done, (0, 1)).all():
+        raise ResultError(f"{where}: task_done holds values other than 0 and 1; {fix}")
+    if layout is None:
+        return
+    if done.size != layout.n_tasks:
+        raise ResultError(f"{where}: {done.size} chunk flags for a run of {layout.n_tasks}; {fix}")
+    missing = [v.name for g in layout.groups for v in g.variables if v.name not in f]
+    if missing:
+        raise ResultError(f"{where}: the variable(s) {', '.join(missing)} are missing; {fix}")
+
+
 def _check_same_config(f: h5py.File, path: Path, cfg: SweepConfig) -> None:
     if _BOOK not in f or "fingerprint" not in f[_BOOK].attrs:
         raise ResultError(
@@ -364,3 +387,4 @@ def check_resumable(path: Path, cfg: SweepConfig) -> None:
         ) from None
     with f:
         _check_same_config(f, Path(path), cfg)
+        check_bookkeeping(f, Path(path))

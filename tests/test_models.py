@@ -250,3 +250,12 @@ def test_the_engine_cli_fit_store_and_plots_reach_models_only_through_the_regist
             if parts[:2] == ["hosejax", "models"] and len(parts) > 2 and parts[2] in folders:
                 bad.append(f"{rel} imports {imported}")
     assert not bad, bad
+
+
+def test_duffing_loses_stability_exactly_where_the_damping_vanishes():
+    """Routh-Hurwitz: the stable foci change stability at delta = 0 (r = ±i sqrt(a + 3bx²))."""
+    model = MODELS["duffing"]
+    events = model.scan(model.params({"F": 0.3}), "delta", 0.0, 1.0, 11, {})
+    changes = [e for e in events if e.type == "stability_change"]
+    assert {e.branch for e in changes} == {0, 2} and all(e.stable_after for e in changes)
+    assert all(abs(e.value) < 1e-12 for e in changes)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hosejax.integrate import variational
+from hosejax.integrate import rules, variational
 from hosejax.models.tube3.params import ParameterError
 from hosejax.models.vi import circle, discrete, oscillator, schemes
 
@@ -213,7 +213,7 @@ def _fitted_order(make_ld, q0, v0, exact_at_5, start="legendre"):
     return np.polyfit(np.log(hs), np.log(err), 1)[0]
 
 
-@pytest.mark.parametrize("rule", [variational.midpoint, variational.trapezoid])
+@pytest.mark.parametrize("rule", [rules.midpoint, rules.trapezoid])
 def test_midpoint_and_trapezoid_are_second_order(rule):
     x_exact, _ = oscillator.exact(5.0, 1.0, 0.5, OSC)
     osc = rule(lambda q, qd, a: oscillator.lagrangian(q, qd, OSC))
@@ -247,7 +247,7 @@ def test_thesis_lagrangian_is_first_order_but_its_recursion_second_order():
 
 def test_energy_error_stays_bounded_over_a_million_steps():
     n, h = 1_000_000, 0.2
-    traj = variational.integrate(variational.trapezoid(pendulum), 1.0, 0.5, h, n)
+    traj = variational.integrate(rules.trapezoid(pendulum), 1.0, 0.5, h, n)
     assert np.all(np.asarray(traj.status) == 0)
     q = np.asarray(traj.q)
     # discrete momentum of the trapezoid rule, p_k = D2 L_d(q_{k-1}, q_k) = (q_k - q_{k-1})/h - h/2 sin q_k
@@ -325,7 +325,7 @@ def test_general_stepper_reports_failures_as_status():
 
 
 def test_vmap_over_initial_conditions_and_args_equals_single_calls(rng):
-    ld = variational.midpoint(pendulum)
+    ld = rules.midpoint(pendulum)
     q0 = rng.uniform(-2, 2, 5)
     v0 = rng.normal(0, 1, 5)
     w2 = rng.uniform(0.5, 2, 5)
@@ -341,7 +341,7 @@ def test_vmap_over_initial_conditions_and_args_equals_single_calls(rng):
 
 
 def test_pytree_positions():
-    ld = variational.midpoint(
+    ld = rules.midpoint(
         lambda q, qd, a: (
             oscillator.lagrangian(q["a"], qd["a"], OSC)
             + oscillator.lagrangian(q["b"], qd["b"], oscillator.OscillatorParams(k=4.0))
@@ -352,11 +352,11 @@ def test_pytree_positions():
     traj = variational.integrate(ld, q0, v0, 0.05, 100, start="legendre")
     assert traj.q["a"].shape == (101,) and traj.q["b"].shape == (101, 2)
     single = variational.integrate(
-        variational.midpoint(lambda q, qd, a: oscillator.lagrangian(q, qd, OSC)),
+        rules.midpoint(lambda q, qd, a: oscillator.lagrangian(q, qd, OSC)),
         0.3, 0.0, 0.05, 100, start="legendre",
     )  # fmt: skip
     np.testing.assert_allclose(traj.q["a"], single.q, rtol=1e-13, atol=1e-15)
-    stiff = variational.midpoint(
+    stiff = rules.midpoint(
         lambda q, qd, a: oscillator.lagrangian(q, qd, oscillator.OscillatorParams(k=4.0))
     )
     for i in range(2):
@@ -417,4 +417,4 @@ def test_parameters_are_validated_at_construction():
     with pytest.raises(ValueError):
         variational.integrate(discrete.thesis_oscillator(OSC), 0.0, 1.0, 0.5, 10, save_every=3)
     with pytest.raises(ValueError):
-        variational.integrate(variational.midpoint(pendulum), 0.0, 1.0, 0.5, 10, start="nope")
+        variational.integrate(rules.midpoint(pendulum), 0.0, 1.0, 0.5, 10, start="nope")

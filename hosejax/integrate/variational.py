@@ -53,8 +53,6 @@ import jax.numpy as jnp
 from jax import lax
 from jax.flatten_util import ravel_pytree
 
-from hosejax.integrate.rules import Midpoint, Trapezoid, midpoint, trapezoid
-
 __all__ = [
     "CONVERGED",
     "MAX_ITERATIONS",
@@ -67,10 +65,6 @@ __all__ = [
     "start_step",
     "discrete_momentum",
     "del_residual",
-    "Midpoint",
-    "Trapezoid",
-    "midpoint",
-    "trapezoid",
 ]
 
 CONVERGED, MAX_ITERATIONS, NONFINITE = 0, 1, 2

@@ -22,6 +22,11 @@ F8, I1, I4 = np.dtype("f8"), np.dtype("i1"), np.dtype("i4")
 BISECTIONS = 60
 
 
+@jax.jit
+def _equilibria(p):
+    return jnp.stack(eq.analyze(p)["x"])
+
+
 def _stack_branches(p):
     a = eq.analyze(p)
     return jnp.stack(a["x"]), jnp.stack([jnp.stack(e) for e in a["eig_re"]]), jnp.stack(a["stable"])
@@ -161,7 +166,7 @@ trajectories: {t1: 1.0, saveat: {num: 5}, x0: {values: [0.5]}, xdot0: {values: [
         )
 
     def equilibria(self, p, options=None):
-        return np.asarray(jax.jit(lambda q: jnp.stack(eq.analyze(q)["x"]))(p)).reshape(-1, 1)
+        return np.asarray(_equilibria(p)).reshape(-1, 1)
 
     # -- reports -----------------------------------------------------------------------------------
 
@@ -215,16 +220,18 @@ trajectories: {t1: 1.0, saveat: {num: 5}, x0: {values: [0.5]}, xdot0: {values: [
         ]
         at = jax.jit(jax.vmap(lambda s: _stack_branches(dataclasses.replace(p, **{axis: s}))))
         xs, _, st = (np.asarray(a) for a in at(samples))
+
+        @jax.jit
+        def refine(lo, hi, k):  # one compile per scan, for every branch and bracket
+            def stable(v):
+                return _stack_branches(dataclasses.replace(p, **{axis: v}))[2][k] == 1
+
+            return crossings.bisect(stable, lo, hi, BISECTIONS)
+
         for k in range(eq.N_BRANCHES):
             real = (st[:-1, k] >= 0) & (st[1:, k] >= 0)
             for i in np.flatnonzero(real & (st[:-1, k] != st[1:, k])):
-
-                def stable(v, k=k):
-                    return _stack_branches(dataclasses.replace(p, **{axis: v}))[2][k] == 1
-
-                lo, hi = jax.jit(lambda a, b, f=stable: crossings.bisect(f, a, b, BISECTIONS))(
-                    samples[i], samples[i + 1]
-                )
+                lo, hi = refine(samples[i], samples[i + 1], k)
                 mid = float(crossings.midpoint(lo, hi))
                 xk = float(_stack_branches(dataclasses.replace(p, **{axis: mid}))[0][k])
                 events.append(

@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hosejax.integrate import rules
 from hosejax.integrate import variational as vi
 from hosejax.models.vi import circle, discrete, oscillator
 from hosejax.models.vi import schemes as sch
@@ -102,7 +103,7 @@ def _oscillator(scheme: str, p, spec):
         if scheme == "del":
             L_d, start = discrete.thesis_oscillator(p), "euler"
         else:
-            rule = vi.midpoint if scheme == "midpoint" else vi.trapezoid
+            rule = rules.midpoint if scheme == "midpoint" else rules.trapezoid
             L_d, start = rule(oscillator.lagrangian), "legendre"
         traj = vi.integrate(
             L_d,
@@ -147,7 +148,7 @@ def _circle(scheme: str, p, spec):
         if scheme == "del":
             L_d = discrete.thesis_circle(p)
         else:
-            rule = vi.midpoint if scheme == "midpoint" else vi.trapezoid
+            rule = rules.midpoint if scheme == "midpoint" else rules.trapezoid
             L_d = rule(circle.lagrangian)
         traj = vi.integrate_pair(
             L_d,

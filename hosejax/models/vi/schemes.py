@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from hosejax.integrate.variational import _blocked_scan
+from hosejax.integrate.variational import _blocked_scan, _check_steps
 from hosejax.models.vi import circle, oscillator
 
 __all__ = [
@@ -58,16 +58,6 @@ POLAR_STATUS_NAMES = {POLAR_OK: "ok", POLAR_UNDEFINED: "undefined", POLAR_FOLDED
 FOLD_TOL = 1e-12
 
 
-def _check(n_steps, save_every):
-    if not isinstance(n_steps, int) or n_steps < 1:
-        raise ValueError(f"n_steps must be a whole number >= 1, got {n_steps!r}")
-    if not isinstance(save_every, int) or save_every < 1 or n_steps % save_every:
-        raise ValueError(
-            f"save_every must be a whole number >= 1 that divides n_steps={n_steps}, "
-            f"got {save_every!r}"
-        )
-
-
 def _stack_start(first, ys, save_every):
     """Prepend the states the caller already has (first = [x_0] or [x_0, x_1]) to the kept ones."""
     head = first if save_every == 1 else first[:1]
@@ -89,7 +79,7 @@ def oscillator_vi(x0, x1, h, n_steps: int, p: oscillator.OscillatorParams, *, sa
     Stable iff $0 < \omega h < 2$; then $x_n = A\cos(n\vartheta) + B\sin(n\vartheta)$ with
     $\vartheta = 2\arcsin(\omega h/2)$.
     """
-    _check(n_steps, save_every)
+    _check_steps(n_steps, save_every)
     x0 = jnp.asarray(x0, jnp.float64)
     x1 = jnp.asarray(x1, jnp.float64)
     c = 2.0 - p.k * h**2 / p.m  # (1.23)
@@ -120,7 +110,7 @@ def explicit_euler(field: Callable, y0, h, n_steps: int, args=None, *, save_ever
 
     With `oscillator.field` and $Y = (x, v)$ this is (1.20). Returns (N/s + 1, d).
     """
-    _check(n_steps, save_every)
+    _check_steps(n_steps, save_every)
     return _one_step_scheme(lambda y: y + h * field(y, args), y0, n_steps, save_every)
 
 
@@ -129,7 +119,7 @@ def rk4(field: Callable, y0, h, n_steps: int, args=None, *, save_every: int = 1)
     r"""The classical 4th-order Runge-Kutta method (1.41)-(1.45) for `field(Y, args)`:
     $Y^{n+1} = Y^n + \tfrac h6(k_1 + 2k_2 + 2k_3 + k_4)$, $k_1 = F(Y^n)$, $k_2 = F(Y^n + \tfrac h2k_1)$,
     $k_3 = F(Y^n + \tfrac h2k_2)$, $k_4 = F(Y^n + hk_3)$. Returns (N/s + 1, d)."""
-    _check(n_steps, save_every)
+    _check_steps(n_steps, save_every)
 
     def update(y):
         k1 = field(y, args)  # (1.42)
@@ -181,7 +171,7 @@ def polar_vi(
     $\theta_{i+1} = 2\theta_i - \theta_{i-1}$ (while $|\theta_1 - \theta_0| < \pi/2$). Returns a
     `PolarTrajectory` with per-step status (see there); $N$ = `n_steps` counts $\theta_0 \to \theta_1$.
     """
-    _check(n_steps, save_every)
+    _check_steps(n_steps, save_every)
     t0 = jnp.asarray(theta0, jnp.float64)
     t1 = jnp.asarray(theta1, jnp.float64)
     scale = h**2 / p.m

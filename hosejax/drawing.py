@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 
 from hosejax.errors import UserError
@@ -105,13 +108,30 @@ def selected_branches(spec, n_branches: int) -> list[int]:
     return list(spec.branches)
 
 
-def save(fig, path, dpi: int = 120):
-    """Lay out, write and close a figure; returns the path."""
+def save(fig, path, dpi: int = 120, tight: bool = True):
+    """Lay out, write and close a figure; returns the path.
+
+    The image is written under a temporary name beside `path` and renamed into place, so that a
+    failure (a full disk) leaves no empty or truncated image and an earlier one unchanged
+    (`hosejax.limits.DiskSpaceError` says so)."""
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+    from hosejax import limits
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.writing-{os.getpid()}{path.suffix}")
+    try:
+        with limits.disk_full_is_one_line(
+            path, "the figure was not written: free space and plot again"
+        ):
+            if tight:
+                fig.tight_layout()
+            fig.savefig(tmp, dpi=dpi)
+            os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if tmp.exists():
+            tmp.unlink()
     return path
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import io
 import os
 import subprocess
 import sys
@@ -38,17 +39,37 @@ def check_output(path: Path, force: bool, what: str) -> Path:
 
 @contextlib.contextmanager
 def atomic_h5(path: Path):
-    """Yield an open h5py.File at a temporary name next to `path`; renamed to `path` on success."""
+    """Yield an open h5py.File that becomes `path` when the block ends without error.
+
+    The file is built in memory and written out under a temporary name beside `path`, then renamed:
+    a failure (bad input found late, Ctrl-C, a full disk) leaves no file and an earlier one unchanged.
+    Writing the finished bytes with plain file I/O (not from inside HDF5) makes a full disk one clean
+    `hosejax.limits.DiskSpaceError` (exit 1), checked against the free space first."""
     path = Path(path)
+    buffer = io.BytesIO()
+    with h5py.File(buffer, "w") as f:
+        yield f
+    atomic_write(path, buffer.getbuffer())
+
+
+def atomic_write(path: Path, data: bytes) -> Path:
+    """Write `data` to `path` under a temporary name beside it, renamed into place: a failure leaves
+    no file and an earlier one unchanged; a full disk is one `hosejax.limits.DiskSpaceError`."""
+    from hosejax import limits
+
+    path = Path(path)
+    limits.check_disk(path, len(data), "the file")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    unchanged = "nothing was written (an earlier file of that name is unchanged): free space or write it elsewhere (--out)"
     try:
-        with h5py.File(tmp, "w") as f:
-            yield f
-        os.replace(tmp, path)
+        with limits.disk_full_is_one_line(path, unchanged, len(data)):
+            with os.fdopen(fd, "wb") as out:
+                out.write(data)
+            os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+    return path
 
 
 def git_commit() -> str | None:

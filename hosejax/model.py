@@ -41,6 +41,7 @@ __all__ = [
     "Group",
     "GroupKernel",
     "ModelLayout",
+    "item_output_bytes",
     "Residual",
     "Event",
     "Model",
@@ -89,7 +90,8 @@ class Parameter:
                 f"{head} must be {self.valid}; got {value!r}, which is not a number"
             ) from None
         flat = arr.reshape(-1)
-        checks = [(~np.isfinite(flat), self.valid)]
+        finite = "a finite number" if not (self.lower is None and self.upper is None) else ""
+        checks = [(~np.isfinite(flat), f"{finite} {self.valid}".strip() if finite else "finite")]
         with np.errstate(invalid="ignore"):
             if self.lower is not None:
                 low = (flat <= self.lower) if self.strict else (flat < self.lower)
@@ -151,6 +153,10 @@ class Group:
     unit: str  # what the items are, plural: "points", "trajectories", ...
     varying: bool = False  # a different kernel per task (e.g. one per segment count)
     single_device: bool = False  # run on one device only (kernels that must not be sharded)
+    #: the config key that sets `per_task` ("chunk", "trajectories.chunk"): where the config leaves it
+    #: at its default, the engine may lower `per_task` to fit a chunk in memory; None: `per_task` is
+    #: fixed by the model (never changed, e.g. one task per segment count)
+    chunk_key: str | None = None
 
     @property
     def size(self) -> int:
@@ -162,6 +168,18 @@ class Group:
 
     def task_range(self, k: int) -> tuple[int, int]:
         return k * self.per_task, min(self.size, (k + 1) * self.per_task)
+
+
+def item_output_bytes(group: Group, sizes: dict[str, int]) -> int:
+    """Bytes of the outputs of one item of `group` (every variable's trailing dims, sized by `sizes`:
+    dimension -> length), as a Python int (no overflow)."""
+    total = 0
+    for var in group.variables:
+        n = 1
+        for dim in var.dims:
+            n *= int(sizes.get(dim, 1))
+        total += n * np.dtype(var.dtype).itemsize
+    return total
 
 
 @dataclasses.dataclass(frozen=True)
@@ -315,6 +333,26 @@ class Model(abc.ABC):
     def kernel(self, cfg, group: Group, task: int = 0) -> GroupKernel:
         """The kernel of `group` (of task `task` for groups that vary per task)."""
 
+    def memory_terms(self, cfg, group: Group, sizes: dict[str, int]) -> dict[str, int]:
+        """The bytes one item of `group` (a point, a line, a trajectory) needs while its chunk runs,
+        by the config key that sets them ("trajectories.saveat.num", "search.starts"; "" for what no
+        key sets). `sizes`: the length of every dimension of the layout. The engine sums them
+        (`memory_per_item`), fits the chunk to memory and names the largest term's key when one item
+        alone does not fit.
+
+        The default: the item's outputs twice (on the device and on the host) with its input row;
+        models whose kernels hold working arrays (samples, saved times, matrices, Newton starts)
+        add them."""
+        return {"": 2 * item_output_bytes(group, sizes) + 8 * (len(group.base_dims) + 2)}
+
+    def memory_per_item(self, cfg, group: Group, sizes: dict[str, int] | None = None) -> int:
+        """Bytes one item of `group` needs while its chunk runs (the sum of `memory_terms`); `sizes`
+        defaults to the dimensions of `layout(cfg)`."""
+        if sizes is None:
+            sizes = {c.name: len(c.values) for c in self.layout(cfg).coords}
+            sizes.update({a.name: a.num for a in cfg.axes})
+        return int(sum(self.memory_terms(cfg, group, sizes).values()))
+
     def fixed_params(self, cfg):
         """The fixed parameters of `cfg` as a pytree; swept ones hold their first value (replaced
         per point inside the kernels)."""
@@ -336,6 +374,12 @@ class Model(abc.ABC):
     def check_fit(self, settings: dict) -> dict:
         """Complete the settings read from a fit config (`fit_settings`)."""
         return settings
+
+    def fit_memory(self, settings: dict) -> dict[str, int]:
+        """The bytes one parameter point of a fit's equilibrium search needs, by the fit config's key
+        that sets them (as `memory_terms`); the fit checks them times the points it searches at once.
+        The default: nothing worth checking."""
+        return {}
 
     def title(self, options: dict) -> str:
         """What the model is, in a few words, for report headers (may name the options)."""

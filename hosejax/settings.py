@@ -22,10 +22,12 @@ from typing import Any
 import numpy as np
 import yaml
 
+from hosejax import limits
 from hosejax.errors import ConfigError, ParameterError
 from hosejax.spec import Axis
 
 __all__ = [
+    "ConfigSizeError",
     "Reader",
     "Setting",
     "REQUIRED",
@@ -82,6 +84,16 @@ def got(value) -> str:
     )
 
 
+class ConfigSizeError(ConfigError, limits.SizeError):
+    """A size in a config larger than the machine can hold or than a hard limit (exit 2), named by
+    file, line and key like every `ConfigError`."""
+
+
+#: bytes each value of an axis costs while the config is read and laid out (the values, the
+#: coordinate's copy, linspace/geomspace temporaries)
+AXIS_VALUE_BYTES = 32
+
+
 class Reader:
     """Reads values out of a YAML document, raising `ConfigError` with the file, line and key."""
 
@@ -98,6 +110,24 @@ class Reader:
         where = f"{self.source}:{line}" if line else self.source
         key = ".".join(str(p) for p in path) if path else "(top level)"
         return ConfigError(f"{where}: {key}: {message}")
+
+    def size_error(self, path: tuple, err: limits.SizeError) -> ConfigSizeError:
+        """`err` (a `limits.SizeError`) as a `ConfigSizeError` naming the file, line and key."""
+        return ConfigSizeError(str(self.error(path, str(err))))
+
+    def check_memory(self, path: tuple, what: str, nbytes: float, how: str) -> None:
+        """`limits.check_memory`, refusing with the file, line and key of `path`."""
+        try:
+            limits.check_memory(what, nbytes, how)
+        except limits.SizeError as err:
+            raise self.size_error(path, err) from None
+
+    def check_count(self, path: tuple, what: str, value: int, most: int, how: str) -> None:
+        """`limits.check_count`, refusing with the file, line and key of `path`."""
+        try:
+            limits.check_count(what, value, most, how)
+        except limits.SizeError as err:
+            raise self.size_error(path, err) from None
 
     def number(self, path, value) -> float:
         if isinstance(value, bool) or value is None:
@@ -174,6 +204,13 @@ class Reader:
             start = self.number((*path, "start"), spec["start"])
             stop = self.number((*path, "stop"), spec["stop"])
             num = self.whole((*path, "num"), spec["num"], 1)
+            key = ".".join(str(p) for p in (*path, "num"))
+            self.check_memory(
+                (*path, "num"),
+                f"{key} = {num:,} values",
+                num * AXIS_VALUE_BYTES,
+                f"lower {key} or split the axis into several runs (start/stop of each part)",
+            )
             spacing = spec.get("spacing", "linear")
             if spacing not in ("linear", "log"):
                 raise self.error((*path, "spacing"), f"expected 'linear' or 'log', {got(spacing)}")
@@ -183,6 +220,12 @@ class Reader:
                 )
             if num > 1 and start == stop:
                 raise self.error((*path, "stop"), f"expected stop != start, got {stop:g} twice")
+            if not math.isfinite(stop - start):
+                raise self.error(
+                    (*path, "stop"),
+                    f"the axis from {start:g} to {stop:g} is wider than float64 can hold; "
+                    "narrow it",
+                )
             if num == 1 and start != stop:
                 raise self.error((*path, "num"), "num: 1 needs start == stop (or use values: [v])")
             if spacing == "log":
@@ -220,6 +263,11 @@ class Setting:
       `minimum`), ``choice_list`` (a non-empty list from `choices`),
     - ``block`` (a mapping of the `fields`, each itself a `Setting`, read into `build(**values)`).
 
+    A ``whole`` setting that sizes arrays may say so: `maximum` is then a hard limit (refused with
+    `limits.check_count`'s message) and `bytes_each` the memory each unit costs as soon as the config is
+    laid out (coordinates, fixed arrays: refused with `limits.check_memory`'s); `hint` says how to
+    split the work ("lower ..." by default). `check_size` applies both (custom `parse`s call it).
+
     `parse(reader, path, value, settings)` replaces the declarative reading for a block whose rules
     need more than types and ranges (the declared `fields` still document it); `when` names the
     `compute` kind a block belongs to (then it is read only when that kind is computed, and refused
@@ -239,6 +287,18 @@ class Setting:
     parse: Callable | None = None
     when: str | None = None
     unit: str = ""
+    bytes_each: int = 0
+    hint: str = ""
+
+    def check_size(self, reader: Reader, path: tuple, value: int) -> None:
+        """Refuse a count above `maximum` (a hard limit) or whose arrays (`bytes_each` per unit) do
+        not fit in memory (`ConfigSizeError`, naming the file, line and key)."""
+        key = ".".join(str(p) for p in path)
+        how = self.hint or f"lower {key}"
+        if self.maximum is not None:
+            reader.check_count(path, f"{key}", value, int(self.maximum), how)
+        if self.bytes_each:
+            reader.check_memory(path, f"{key} = {value:,}", value * self.bytes_each, how)
 
     def read(self, reader: Reader, path: tuple, value, values: dict | None = None):
         """The validated value of this setting as given in a config (`value`)."""
@@ -256,7 +316,9 @@ class Setting:
         if k == "positive":
             return reader.positive(path, value)
         if k == "whole":
-            return reader.whole(path, value, int(self.minimum or 0))
+            out = reader.whole(path, value, int(self.minimum or 0))
+            self.check_size(reader, path, out)
+            return out
         if k == "choice":
             if value not in self.choices:
                 quoted = " or ".join(repr(c) for c in self.choices)
@@ -313,7 +375,8 @@ class Setting:
         if k == "positive":
             return "number > 0"
         if k == "whole":
-            return f"whole number >= {int(self.minimum or 0)}"
+            top = f" and <= {int(self.maximum):,}" if self.maximum is not None else ""
+            return f"whole number >= {int(self.minimum or 0)}{top}"
         if k == "choice":
             return "one of " + ", ".join(f"`{c}`" for c in self.choices)
         if k == "choice_list":
@@ -363,6 +426,8 @@ def json_schema(setting: Setting) -> dict:
             out["maximum"] = setting.maximum
     elif k == "whole":
         out.update(type="integer", minimum=int(setting.minimum or 0))
+        if setting.maximum is not None:
+            out["maximum"] = int(setting.maximum)
     elif k == "choice":
         out["enum"] = list(setting.choices)
     elif k == "choice_list":

@@ -120,6 +120,7 @@ class SweepConfig(SettingsAttributes):
     description: str = ""
     source: str = ""  # the YAML text
     path: Path | None = None
+    source_name: str = ""  # where the YAML text came from, as errors name it (the file's path)
 
     @property
     def shape(self) -> tuple[int, ...]:

@@ -264,10 +264,10 @@ def test_every_user_error_ends_the_command_with_its_own_exit_code(capsys, monkey
     expected = {
         "UsageError", "ParameterError", "ConfigError", "SweepError", "ResultError",
         "DistributedError", "PlotError", "CameraError", "OutputError", "KoopmanError", "FitError",
-        "SweepIncomplete", "SweepInterrupted",
+        "SweepIncomplete", "SweepInterrupted", "SizeError", "DiskSpaceError", "LockedError",
     }  # fmt: skip
     assert expected <= set(errors)
-    codes = {"SweepIncomplete": 1, "SweepInterrupted": 130}
+    codes = {"SweepIncomplete": 1, "SweepInterrupted": 130, "DiskSpaceError": 1}
     for name, cls in sorted(errors.items()):
         assert cls.exit_code == codes.get(name, 2), name
 

@@ -11,8 +11,8 @@ import textwrap
 import time
 
 import h5py
-import numpy as np
 import pytest
+from resultfiles import LONG, assert_identical, datasets
 
 from hosejax.cli import main
 from hosejax.sweep import distributed
@@ -54,20 +54,6 @@ grid:
   xi: {{start: 0.5, stop: 5.0, num: 3}}
 compute: [equilibria, stability]
 chunk: 8
-output: {out}
-"""
-
-#: long enough (35 chunks of ~0.1 s) to kill a process in the middle of it
-LONG = """\
-model: tube3
-params: {{rho: 9.0}}
-grid:
-  u0: {{start: 0.01, stop: 1.2, num: 80}}
-  xi: {{start: 0.01, stop: 15.0, num: 600}}
-compute: [equilibria, stability, folds]
-fold_axis: u0
-fold_samples: 256
-chunk: 6000
 output: {out}
 """
 
@@ -127,31 +113,12 @@ def _finish(procs, timeout=240):
     return out
 
 
-def _datasets(path):
-    """Every dataset of the file (coordinates, variables and the chunk bookkeeping)."""
-    data = {}
-    with h5py.File(path, "r") as f:
-        f.visititems(
-            lambda name, obj: (
-                data.__setitem__(name, obj[...]) if isinstance(obj, h5py.Dataset) else None
-            )
-        )
-    return data
-
-
-def _assert_identical(path, reference):
-    got = _datasets(path)
-    assert got.keys() == reference.keys()
-    for k, v in reference.items():
-        np.testing.assert_array_equal(got[k], v, err_msg=k)  # NaNs in the same places
-
-
 @pytest.fixture(scope="module")
 def long_reference(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ref")
     cfg = load_config(_config(tmp, LONG, name="ref"))
     run_sweep(cfg)
-    return _datasets(cfg.output)
+    return datasets(cfg.output)
 
 
 @pytest.mark.parametrize("body", [MIXED, MPOINT], ids=["tube3", "mpoint"])
@@ -169,7 +136,7 @@ def test_two_processes_give_the_single_process_result_value_for_value(tmp_path, 
     with open_result(out) as r:
         assert r.complete and r.attrs["devices"] == "2 processes, 2 devices (cpu)"
     assert not parts_dir(out).exists()  # assembled, then the parts were removed
-    _assert_identical(out, _datasets(reference))
+    assert_identical(out, datasets(reference))
     if body is MPOINT:
         return
     # a second run without --resume or --force is refused by every process, with nothing changed
@@ -260,7 +227,7 @@ def test_killed_process_leaves_its_chunks_missing_and_resume_recomputes_exactly_
     with open_result(out) as r:
         assert r.complete
     assert not parts_dir(out).exists()
-    _assert_identical(out, long_reference)
+    assert_identical(out, long_reference)
 
 
 @pytest.mark.parametrize(

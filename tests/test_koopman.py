@@ -305,9 +305,13 @@ def test_batched_results_equal_per_trial_results(rng, tperturb, settings):
                     assert batch[key][i] == value, (name, key)
                     continue
                 # XLA picks other matmul kernels for batched shapes, so the last bits may differ;
-                # the structure (NaN padding, order) must be identical
+                # the structure (NaN padding, order) must be identical. The companion matrix's
+                # eigenvalues are polynomial roots, ill-conditioned: on the noisy low-rank trial
+                # (cond 1.6e4) last-bit differences grow to 1e-7 in the eigenvalues and 2e-6 in the
+                # modes (measured with jaxlib 0.10.2), so that method gets a looser tolerance
+                rtol, atol = (1e-5, 1e-10) if settings.method == "companion" else (1e-11, 1e-12)
                 np.testing.assert_array_equal(np.isnan(batch[key][i]), np.isnan(value))
-                np.testing.assert_allclose(batch[key][i], value, rtol=1e-11, atol=1e-12)
+                np.testing.assert_allclose(batch[key][i], value, rtol=rtol, atol=atol)
 
 
 def test_one_compile_for_batches_of_one_shape(rng, tperturb):

@@ -135,6 +135,8 @@ LAYERS = [
             "drawing",
             "h5files",
             "devices",
+            "limits",
+            "locking",
         ),
     ),
     ("models", ("models",)),

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hosejax import limits
 from hosejax.errors import UserError
 
 __all__ = [
@@ -64,9 +65,12 @@ def read_image(path) -> np.ndarray:
 
     Grey images (8-bit, 16-bit, 32-bit integer or float) come back as they are; colour images (RGB,
     RGBA, palette, ...) as $Y = 0.299 R + 0.587 G + 0.114 B$ (alpha is ignored). A multi-page TIFF gives
-    its first page. Raises `CameraError`, naming the file, if it is missing, a folder, or not an image
-    Pillow can read.
+    its first page. Raises `CameraError`, naming the file, if it is missing, a folder, not an image
+    Pillow can read, or larger than Pillow reads safely (a decompression bomb: more than
+    `PIL.Image.MAX_IMAGE_PIXELS` pixels); `hosejax.limits.SizeError` if it is larger than memory.
     """
+    import warnings
+
     from PIL import Image, UnidentifiedImageError
 
     p = Path(path)
@@ -75,9 +79,20 @@ def read_image(path) -> np.ndarray:
     if p.is_dir():
         raise CameraError(f"{p}: is a folder, not an image file")
     try:
-        with Image.open(p) as im:
-            im.load()
-            return _luminance(im)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            with Image.open(p) as im:
+                _check_size(p, im)
+                im.load()
+                return _luminance(im)
+    except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
+        raise CameraError(
+            f"{p}: too large for a camera frame ({_bomb_pixels(exc)}; Pillow refuses images above "
+            f"{Image.MAX_IMAGE_PIXELS:,} pixels as possible decompression bombs); crop or downscale "
+            "the frames"
+        ) from None
+    except limits.SizeError:
+        raise
     except UnidentifiedImageError:
         raise CameraError(
             f"{p}: not an image file that can be read (expected PNG, JPEG or TIFF); "
@@ -87,6 +102,28 @@ def read_image(path) -> np.ndarray:
         raise CameraError(
             f"{p}: could not read the image ({exc}); the file may be truncated or corrupt"
         ) from None
+
+
+#: bytes per pixel while a frame is read: Pillow's copy (up to 4 bands of 8 bits, or 32-bit grey)
+#: and the float64 luminance with one float64 temporary per colour band
+PIXEL_BYTES = 4 + 8 * 4
+
+
+def _check_size(p: Path, im) -> None:
+    """Refuse (`hosejax.limits.SizeError`, naming the file) a frame larger than memory allows, from
+    its header, before its pixels are decoded."""
+    width, height = im.size
+    limits.check_memory(
+        f"{p} ({width}x{height} pixels)",
+        float(width) * height * PIXEL_BYTES,
+        "crop or downscale the frames",
+    )
+
+
+def _bomb_pixels(exc: Exception) -> str:
+    """'900,000,000 pixels' from Pillow's message (or its message as it is)."""
+    found = re.search(r"\((\d+) pixels\)", str(exc))
+    return f"{int(found.group(1)):,} pixels" if found else str(exc).split(",")[0]
 
 
 def _natural_key(path: Path):
@@ -132,6 +169,11 @@ def read_frames(folder) -> tuple[np.ndarray, list[Path]]:
     """
     paths = list_frames(folder)
     first = read_image(paths[0])
+    limits.check_memory(
+        f"{len(paths):,} frames of {_size(first.shape)} in {Path(folder)}",
+        float(len(paths)) * first.size * 8 * 2,  # the stack, and the centreline's copy of it
+        "use fewer frames per trial (split the folder into several trials or runs), or crop them",
+    )
     frames = np.empty((len(paths),) + first.shape, dtype=np.float64)
     frames[0] = first
     for i, p in enumerate(paths[1:], start=1):

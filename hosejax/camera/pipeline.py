@@ -292,18 +292,42 @@ def read_snapshots(path: Path) -> dict:
         raise CameraError(
             f"{path}: no such file; make one with: hosejax track ... --out {path.name}"
         )
+    if path.is_dir():
+        raise CameraError(
+            f"{path}: is a folder, not a snapshot file; give the .h5 hosejax track wrote"
+        )
     try:
         f = h5py.File(path, "r")
     except OSError as err:
-        raise CameraError(f"{path}: not a readable HDF5 file ({err})") from None
+        first = str(err).splitlines()[0] if str(err).strip() else type(err).__name__
+        raise CameraError(f"{path}: not a readable HDF5 file ({first})") from None
     with f:
         if f.attrs.get("hosejax_kind") != "snapshots" or "xyz" not in f:
             raise CameraError(f"{path}: not a hosejax snapshot file (write one with hosejax track)")
+        again = f"write it again with: hosejax track ... --out {path.name} --force"
+        for name in ("valid", "time"):
+            if name not in f:
+                raise CameraError(
+                    f"{path}: not a complete hosejax snapshot file: no '{name}' variable; {again}"
+                )
+        if "dt" not in f.attrs:
+            raise CameraError(
+                f"{path}: not a complete hosejax snapshot file: no 'dt' attribute; {again}"
+            )
+        try:
+            dt = float(np.asarray(f.attrs["dt"]).reshape(-1)[0])
+        except (TypeError, ValueError, IndexError):
+            dt = float("nan")
+        if not (np.isfinite(dt) and dt > 0):
+            raise CameraError(
+                f"{path}: a damaged hosejax snapshot file: its 'dt' attribute is "
+                f"{f.attrs['dt']!r}, not a time step > 0; {again}"
+            )
         return {
             "xyz": np.asarray(f["xyz"][...]),
             "valid": np.asarray(f["valid"][...]).astype(bool),
             "time": np.asarray(f["time"][...]),
-            "dt": float(f.attrs["dt"]),
+            "dt": dt,
             "units": str(f.attrs.get("units", "px")),
             "path": path,
         }

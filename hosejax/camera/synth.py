@@ -305,8 +305,15 @@ def write_experiment(
                 shutil.rmtree(old, ignore_errors=True)
         else:
             os.replace(tmp, out)
-    except BaseException:
+    except BaseException as err:
         shutil.rmtree(tmp, ignore_errors=True)
+        from hosejax import limits
+
+        if isinstance(err, OSError) and limits.is_disk_full(err):
+            unchanged = "nothing was written (an earlier experiment there is unchanged)"
+            raise limits.disk_full(
+                out, f"{unchanged}: free space or choose another --out"
+            ) from None
         raise
     return {
         "out_dir": out,

@@ -35,7 +35,7 @@ from hosejax.cli.common import (
 )
 from hosejax.errors import UserError
 
-__all__ = ["main", "build_parser", "COMMANDS", "UsageError", "exit_code"]
+__all__ = ["main", "build_parser", "COMMANDS", "UsageError", "exit_code", "one_line"]
 
 #: the commands, in the order `hosejax --help` lists them
 COMMANDS = (point, scan, sweep, fit, flutter, merge, plot, info, track, koopman, synth, schema)
@@ -60,8 +60,14 @@ def exit_code(err: UserError) -> int:
     """Print `err` as one line on stderr and return its exit code."""
     code = err.exit_code
     prefix = "hosejax: error: " if code == EXIT_USAGE else "hosejax: "
-    print(f"{prefix}{err}", file=sys.stderr)
+    print(f"{prefix}{one_line(err)}", file=sys.stderr)
     return code
+
+
+def one_line(err: BaseException) -> str:
+    """The message of `err` on one line (a message quoting a library's multi-line text, e.g.
+    HDF5's, is joined with spaces)."""
+    return " ".join(part.strip() for part in str(err).splitlines() if part.strip())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -79,5 +85,5 @@ def main(argv: list[str] | None = None) -> int:
         print("hosejax: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except OSError as err:
-        print(f"hosejax: error: {err}", file=sys.stderr)
+        print(f"hosejax: error: {one_line(err)}", file=sys.stderr)
         return EXIT_FAILURE

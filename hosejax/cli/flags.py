@@ -3,15 +3,31 @@ one flag per model parameter (`Model.parameters`: `--h`, `--u0`, ...) and one pe
 (`Model.point_options`, a `hosejax.settings.Setting` each: key `n_segments` -> `--n-segments`).
 
 Every generated flag defaults to None, so that a flag the chosen model does not have is a usage error
-and the options the user left out take the chosen model's own defaults."""
+and the options the user left out take the chosen model's own defaults.
+
+Their ranges come from the models' declarations, never from here. A parameter flag takes the range of
+its `hosejax.model.Parameter` (lower, strict, upper): the loosest of the models offering the command
+that have the parameter while parsing, then the chosen model's own in `parameter_values`. An option
+flag takes the kind and range of its `hosejax.settings.Setting`: finite and whole numbers while
+parsing, a whole setting's `maximum` (a hard limit) in `option_values`, and the lower bounds by the
+model, which checks its options (with its own messages) before it computes anything."""
 
 from __future__ import annotations
 
 import argparse
 
-from hosejax.cli.common import UsageError, count, number
+from hosejax.cli.common import Bounded, Range, UsageError
 
-__all__ = ["offering", "add_model_flags", "chosen_model", "parameter_values", "option_values"]
+__all__ = [
+    "offering",
+    "add_model_flags",
+    "chosen_model",
+    "parameter_values",
+    "option_values",
+    "parameter_range",
+    "parameter_type",
+    "setting_range",
+]
 
 _PARAM, _OPTION = "param_", "opt_"
 
@@ -32,6 +48,39 @@ def _owners(models, has) -> str:
     return "" if len(names) == len(models) else f" ({', '.join(names)})"
 
 
+def parameter_range(p) -> Range:
+    """The `Range` of a `hosejax.model.Parameter` (its lower, strict and upper)."""
+    return Range(p.lower, p.upper, lo_open=bool(p.strict and p.lower is not None))
+
+
+def _subject(p) -> str:
+    return f"{p.name} ({p.description}, {p.unit})"
+
+
+def parameter_type(p, others=()) -> Bounded:
+    """The argparse type of the flag of parameter `p`: its declared range (the loosest of `p` and
+    `others`, the same parameter of other models), the parameter named in its errors."""
+    r = parameter_range(p)
+    for q in others:
+        r = r.union(parameter_range(q))
+    return Bounded(r, subject=_subject(p))
+
+
+def setting_range(setting) -> Range:
+    """The `Range` of a numeric `hosejax.settings.Setting` (whole: minimum to maximum; positive:
+    > 0; number: minimum, exclusive or not, to maximum)."""
+    if setting.kind in ("whole", "whole_list"):
+        return Range(setting.minimum, setting.maximum, whole=True)
+    if setting.kind == "positive":
+        return Range(0.0, lo_open=True)
+    return Range(setting.minimum, setting.maximum, lo_open=bool(setting.exclusive))
+
+
+def _parameter_type(models, name: str) -> Bounded:
+    declared = [m.parameters[name] for m in models if name in m.parameters]
+    return parameter_type(declared[0], declared[1:])
+
+
 def _parameter_help(models, name: str) -> str:
     first = next(m for m in models if name in m.parameters)
     p = first.parameters[name]
@@ -42,19 +91,21 @@ def _parameter_help(models, name: str) -> str:
         else f"default {p.default:g} for {first.name}"
     )
     owners = _owners(models, lambda m: name in m.parameters)
-    return f"{p.description} [{p.unit}], {p.valid} ({default}){owners}"
+    return f"{p.description} [{p.unit}], {_parameter_type(models, name).help()} ({default}){owners}"
 
 
 def _option_argument(setting) -> dict:
     kw: dict = {"default": None, "dest": _OPTION + setting.key, "help": setting.doc}
+    owner = setting.doc.split(":", 1)[0] if ":" in setting.doc else "the model"
+    typed = Bounded(setting_range(setting), checked_by=owner)
     if setting.kind == "whole":
-        kw.update(type=count, metavar="N")
+        kw.update(type=typed, metavar="N")
     elif setting.kind in ("number", "positive"):
-        kw.update(type=number, metavar="V")
+        kw.update(type=typed, metavar="V")
     elif setting.kind == "choice":
         kw.update(choices=tuple(setting.choices))
     elif setting.kind == "whole_list":
-        kw.update(type=count, nargs="+", metavar="N")
+        kw.update(type=typed, nargs="+", metavar="N")
     elif setting.kind == "choice_list":
         kw.update(choices=tuple(setting.choices), nargs="+")
     else:
@@ -88,7 +139,7 @@ def add_model_flags(
         group.add_argument(
             f"--{name}",
             dest=_PARAM + name,
-            type=number,
+            type=_parameter_type(models, name),
             default=None,
             metavar="V",
             help=_parameter_help(models, name),
@@ -117,7 +168,8 @@ def chosen_model(args):
 
 
 def parameter_values(args, model) -> dict[str, float]:
-    """The parameter values given as flags; a flag the model does not have is a `UsageError`."""
+    """The parameter values given as flags; a flag the model does not have, or a value outside the
+    model's own range of the parameter, is a `UsageError`."""
     values = {}
     for name in args._parameters:
         value = getattr(args, _PARAM + name)
@@ -128,13 +180,22 @@ def parameter_values(args, model) -> dict[str, float]:
                 f"--{name} is not a parameter of --model {model.name}; its parameters are: "
                 f"{', '.join(model.parameters)}"
             )
+        p = model.parameters[name]
+        typed = parameter_type(p)
+        if not typed.range.inside(value):
+            raise UsageError(
+                f"--{name} must be {typed.range.rule()} for --model {model.name}, got {value!r} "
+                f"for {_subject(p)}"
+            )
         values[name] = value
     return values
 
 
 def option_values(args, model) -> dict:
     """The model's options: the flags given, the model's defaults for the rest (None where a default
-    is required); a flag of another model's option is a `UsageError`."""
+    is required); a flag of another model's option is a `UsageError`, a whole number above its
+    setting's `maximum` (a hard limit) a `hosejax.limits.SizeError`."""
+    from hosejax import limits
     from hosejax.settings import REQUIRED
 
     mine = {s.key: s for s in model.point_options}
@@ -150,5 +211,38 @@ def option_values(args, model) -> dict:
         value = getattr(args, _OPTION + key, None)
         if value is None:
             value = None if s.default is REQUIRED else s.default
+        elif s.kind in ("whole", "whole_list") and s.maximum is not None:
+            for v in value if isinstance(value, list) else [value]:
+                limits.check_count(
+                    _flag(key), v, int(s.maximum), getattr(s, "hint", "") or f"lower {_flag(key)}"
+                )
         out[key] = tuple(value) if isinstance(value, list) else value
     return out
+
+
+def search_bytes(options: dict) -> int:
+    """Bytes of one equilibrium search the options describe, for the models whose options size one
+    (`starts`, `max_roots`, `n_segments`: mpoint's multi-start Newton search; 0 for the others): every
+    start's state, Jacobian, LU and line-search trials, the starts' pairwise distances and the
+    eigenproblems of the roots found (as the sweep's estimate of the same search)."""
+    starts = options.get("starts")
+    if starts is None:
+        return 0
+    d = max(1, int(options.get("n_segments") or 2) - 1)
+    s, r = int(starts) + 1, int(options.get("max_roots") or 1)
+    return s * (3 * d * d + 24 * d) * 8 + s * s * (16 * d + 3) + r * (128 * d * d + 128 * d)
+
+
+def check_search(options: dict, samples: int = 1, what: str = "") -> None:
+    """Refuse (`hosejax.limits.SizeError`, one line) a search (`search_bytes`) times `samples` that
+    does not fit in memory, before anything is allocated."""
+    from hosejax import limits
+
+    per = search_bytes(options)
+    if per:
+        limits.check_memory(
+            what or f"--starts {int(options['starts']):,}",
+            per * samples,
+            "lower --starts (the Newton starts; their pairwise distances grow as its square)"
+            + (" or --num" if samples > 1 else ""),
+        )

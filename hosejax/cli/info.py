@@ -6,6 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
+from hosejax.cli.common import input_file
+
+_HINT = "give the .h5 a sweep (hosejax sweep), hosejax track or hosejax koopman wrote"
+
 __all__ = ["add_parser", "run"]
 
 
@@ -47,7 +51,8 @@ def _info_other(path: Path) -> bool:
 def run(args) -> int:
     from hosejax.sweep.results import open_result
 
-    if Path(args.result).exists() and _info_other(Path(args.result)):
+    path = input_file(args.result, "a result file", _HINT)
+    if path.exists() and _info_other(path):
         return 0
     with open_result(args.result) as r:
         a = r.attrs

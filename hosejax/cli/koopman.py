@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from hosejax.cli.common import UsageError, number
+from hosejax.cli.common import UsageError, count, input_file, number
 
 __all__ = ["add_parser", "run"]
 
@@ -23,13 +23,14 @@ def add_parser(sub) -> None:
     )
     ko.add_argument(
         "--rank",
+        type=count(1, words=("auto",)),
         default=None,
         metavar="R|auto",
         help="truncation rank, or auto (Gavish-Donoho optimal hard threshold)",
     )
     ko.add_argument(
         "--energy",
-        type=number,
+        type=number(0, 1, exclusive="lo"),
         default=None,
         metavar="F",
         help="keep the singular values holding this fraction of the energy",
@@ -45,16 +46,10 @@ def _dmd_settings(args):
     from hosejax.koopman.dmd import DMDSettings
 
     rank, auto = None, False
-    if args.rank is not None:
-        if args.rank == "auto":
-            auto = True
-        else:
-            try:
-                rank = int(args.rank)
-            except ValueError:
-                raise UsageError(
-                    f"--rank expects a whole number or 'auto', got {args.rank!r}"
-                ) from None
+    if args.rank == "auto":
+        auto = True
+    elif args.rank is not None:
+        rank = int(args.rank)  # a whole number >= 1 (its type)
     if args.rank is not None and args.energy is not None:
         raise UsageError("give --rank or --energy, not both")
     try:
@@ -69,9 +64,14 @@ def run(args) -> int:
     from hosejax.plots.koopman import leading_modes
 
     settings = _dmd_settings(args)
+    snapshots = input_file(
+        args.snapshots,
+        "a snapshot file",
+        "give the .h5 hosejax track wrote (hosejax track ... --out)",
+    )
     out = Path(args.out) if args.out else Path(args.snapshots).with_name("koopman.h5")
     check_output(out, args.force, "Koopman")
-    a = analyse(Path(args.snapshots), settings)
+    a = analyse(snapshots, settings)
     write_koopman(out, a, settings, force=args.force)
     for ws in a["warnings"]:
         for w in ws:

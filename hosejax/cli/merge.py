@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+from hosejax.cli.common import input_file
 
 __all__ = ["add_parser", "run"]
 
@@ -23,7 +23,8 @@ def run(args) -> int:
     from hosejax.sweep.assemble import merge_parts
     from hosejax.sweep.lifecycle import SweepIncomplete
 
-    writer, taken = merge_parts(Path(args.result))
+    path = input_file(args.result, "a result file", "give the RESULT.h5 of a multi-process sweep")
+    writer, taken = merge_parts(path)
     missing = writer.missing.size
     if missing:
         raise SweepIncomplete(

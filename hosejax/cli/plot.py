@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hosejax.cli.common import input_file
+
 __all__ = ["add_parser", "run"]
 
 
@@ -26,7 +28,11 @@ def run(args) -> int:
     from hosejax.plots import plot_result
     from hosejax.sweep.results import open_result
 
-    source = Path(args.result)
+    source = input_file(
+        args.result,
+        "a result file",
+        "give the .h5 a sweep or hosejax koopman wrote, or a fit's .yaml",
+    )
     record = read_fit(source)
     if record is not None:
         from hosejax.plots.fit import figures as fit_figures

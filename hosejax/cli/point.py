@@ -26,6 +26,8 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     model = flags.chosen_model(args)
     p = model.params(flags.parameter_values(args, model))
-    record = model.point(p, flags.option_values(args, model))
+    options = flags.option_values(args, model)
+    flags.check_search(options)  # a search larger than memory: refused before it is allocated
+    record = model.point(p, options)
     print(json.dumps(record) if args.json else model.format_point(record))
     return 0

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
 
+from hosejax import limits
 from hosejax.cli import flags
 from hosejax.cli.common import UsageError, count, fmt, number, params_line
 
@@ -22,14 +24,19 @@ def add_parser(sub) -> None:
     )
     s.add_argument("--axis", required=True, metavar="NAME", help="the parameter to vary")
     s.add_argument(
-        "--from", dest="start", type=number, required=True, metavar="A", help="start of the range"
+        "--from", dest="start", type=number(), required=True, metavar="A", help="start of the range"
     )
     s.add_argument(
-        "--to", dest="stop", type=number, required=True, metavar="B", help="end of the range (> A)"
+        "--to",
+        dest="stop",
+        type=number(),
+        required=True,
+        metavar="B",
+        help="end of the range (> A; both inside the parameter's valid range)",
     )
     s.add_argument(
         "--num",
-        type=count,
+        type=count(2),
         default=None,
         metavar="N",
         help=f"samples along the axis (default: the model's, {samples})",
@@ -57,8 +64,15 @@ def run(args) -> int:
         raise UsageError(
             f"--{args.axis} is the scanned axis; give its range with --from/--to, not --{args.axis}"
         )
+    check_range(model, args.axis, args.start, args.stop, num)
     p = model.params(values)
     options = flags.option_values(args, model)
+    flags.check_search(options)
+    limits.check_memory(
+        f"--num {num:,} samples",
+        num * _sample_bytes(options),
+        "lower --num, or split the range into several scans (--from/--to of each part)",
+    )
     events = model.scan(p, args.axis, args.start, args.stop, num, options)
     params = {k: v for k, v in p.to_dict().items() if k != args.axis}
     if args.json:
@@ -86,6 +100,39 @@ def run(args) -> int:
     if any(e.bracket is not None for e in events):
         print("~: not refined (following the equilibrium failed); --json gives its bracket")
     return 0
+
+
+def check_range(model, axis: str, start: float, stop: float, num: int) -> None:
+    """Refuse (one line, exit 2, before anything is computed and without numpy warnings) a range whose
+    width overflows float64, whose samples are not distinct, or that leaves the axis's valid range."""
+    width = stop - start  # Python floats: inf on overflow, no warning
+    if not math.isfinite(width):
+        raise UsageError(
+            f"--from {start:g} --to {stop:g}: the range is wider than float64 can hold (its width "
+            "overflows); narrow it, or split it into several scans"
+        )
+    if start + width / (num - 1) == start:
+        raise UsageError(
+            f"--from {start:g} --to {stop:g} with --num {num}: the samples are closer than float64 "
+            "can tell apart; widen the range or lower --num"
+        )
+    p = model.parameters[axis]
+    r = flags.parameter_range(p)
+    bad = [v for v in (start, stop) if not r.inside(v)]
+    if bad:
+        raise UsageError(
+            f"--from/--to: the scan range [{start:g}, {stop:g}] leaves the valid range of {axis}: "
+            f"{axis} ({p.description}, {p.unit}) must be {r.rule()}, got {bad[0]:g}; choose "
+            "--from and --to inside it"
+        )
+
+
+def _sample_bytes(options: dict) -> int:
+    """Bytes the scan keeps per sample along the axis: every branch's equilibrium, residual and the
+    eigenvalues of its linearization, with the temporaries of the vmapped evaluation (x 4)."""
+    d = max(1, int(options.get("n_segments") or 2) - 1)
+    branches = int(options.get("max_roots") or 4)
+    return 4 * 8 * (branches * (d + 4 * d + 2) + 4)
 
 
 def _row(e) -> str:

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
-from hosejax.cli.common import UsageError, count
+from hosejax.cli.common import UsageError, count, number
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "run", "MAX_TIMEOUT_S"]
+
+#: the longest timeout the flags take (seconds, 11.6 days): the runtime keeps them as 32-bit integers
+MAX_TIMEOUT_S = 1_000_000
 
 
 def add_parser(sub) -> None:
@@ -32,11 +36,19 @@ def add_parser(sub) -> None:
     multi.add_argument(
         "--coordinator", metavar="HOST:PORT", help="host of process 0 and a free port on it"
     )
-    multi.add_argument("--num-processes", type=count, metavar="N", help="how many processes")
-    multi.add_argument("--process-id", type=count, metavar="I", help="this process, 0 to N-1")
+    multi.add_argument("--num-processes", type=count(1), metavar="N", help="how many processes")
+    multi.add_argument("--process-id", type=count(0), metavar="I", help="this process, 0 to N-1")
+    multi.add_argument(
+        "--startup-timeout",
+        type=number(0, MAX_TIMEOUT_S, exclusive="lo"),
+        default=120.0,
+        metavar="SECONDS",
+        help="multi-process runs: how long each process waits for the others to join "
+        "(jax.distributed) before giving up (default 120)",
+    )
     multi.add_argument(
         "--heartbeat-timeout",
-        type=count,
+        type=count(1, MAX_TIMEOUT_S),
         default=100,
         metavar="S",
         help="seconds without a heartbeat after which a process counts as dead and its chunks as "
@@ -70,6 +82,7 @@ def run(args) -> int:
             args.num_processes,
             args.process_id,
             heartbeat_timeout_s=args.heartbeat_timeout,
+            init_timeout_s=max(1, math.ceil(args.startup_timeout)),
             log=lambda msg: print(f"hosejax: {msg}", file=sys.stderr),
         )
 

@@ -6,9 +6,14 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from hosejax import limits
+from hosejax.cli import flags
 from hosejax.cli.common import UsageError, count, number
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "run", "MAX_TILT_DEG"]
+
+#: the largest camera tilt (degrees): a small tilt, which rest correction removes
+MAX_TILT_DEG = 45.0
 
 
 def add_parser(sub) -> None:
@@ -21,66 +26,117 @@ def add_parser(sub) -> None:
     )
     sy.add_argument("--out", required=True, metavar="DIR", help="folder to create")
     sy.add_argument(
-        "--frames", type=count, default=None, metavar="N", help="default 69 (as §5.5.2); 120 --pipe"
+        "--frames",
+        type=count(3),
+        default=None,
+        metavar="N",
+        help="frames per camera (default 69, as §5.5.2; 120 with --pipe)",
     )
     sy.add_argument(
-        "--dt", type=number, default=None, metavar="SECONDS", help="default 1; 0.025 with --pipe"
+        "--dt",
+        type=number(0, exclusive=True),
+        default=None,
+        metavar="SECONDS",
+        help="time between frames (default 1; 0.025 with --pipe)",
     )
     sy.add_argument(
         "--omega",
-        type=number,
+        type=number(),
         default=0.5,
         metavar="RAD_PER_S",
         help="rotation rate (default 0.5 rad/s)",
     )
-    sy.add_argument("--nodes", type=count, default=1, metavar="K", help="1, 2 or 3 (default 1)")
+    sy.add_argument(
+        "--nodes", type=count(1, 3), default=1, metavar="K", help="nodes of the shape (default 1)"
+    )
     sy.add_argument(
         "--amplitude",
-        type=number,
+        type=number(0),
         default=20.0,
         metavar="PX",
         help="largest deflection (default 20 px)",
     )
     sy.add_argument(
         "--second-omega",
-        type=number,
+        type=number(),
         default=None,
         metavar="RAD_PER_S",
         help="add a second rotating mode at this rate",
     )
     sy.add_argument(
-        "--second-nodes", type=count, default=2, metavar="K", help="its nodes (default 2)"
+        "--second-nodes", type=count(1, 3), default=2, metavar="K", help="its nodes (default 2)"
     )
     sy.add_argument(
-        "--second-amplitude", type=number, default=8.0, metavar="PX", help="its size (default 8 px)"
+        "--second-amplitude",
+        type=number(0),
+        default=8.0,
+        metavar="PX",
+        help="its size (default 8 px)",
     )
     sy.add_argument(
         "--noise",
-        type=number,
+        type=number(0),
         default=0.0,
         metavar="SIGMA",
         help="camera noise, grey levels (default 0)",
     )
     sy.add_argument(
-        "--angle", type=number, default=30.0, metavar="DEG", help="angle between the cameras"
+        "--angle",
+        type=number(0, 180, exclusive="both"),
+        default=30.0,
+        metavar="DEG",
+        help="angle between the cameras (default 30)",
     )
     sy.add_argument(
-        "--tilt", type=number, default=0.0, metavar="DEG", help="camera tilt (default 0)"
+        "--tilt",
+        type=number(-MAX_TILT_DEG, MAX_TILT_DEG),
+        default=0.0,
+        metavar="DEG",
+        help="camera tilt (default 0)",
     )
-    sy.add_argument("--seed", type=count, default=0, metavar="N", help="noise seed")
+    sy.add_argument("--seed", type=count(0), default=0, metavar="N", help="noise seed (default 0)")
     sy.add_argument("--force", action="store_true", help="replace an existing folder")
     pipe = sy.add_argument_group(
         "the flapping pipe (--pipe): film the articulated pipe's nonlinear motion past u_cf instead"
     )
     pipe.add_argument("--pipe", action="store_true", help="render the simulated flapping pipe")
-    pipe.add_argument("--u", type=number, default=5.4, help="flow velocity (default 5.4)")
-    pipe.add_argument("--beta", type=number, default=0.2, help="mass ratio (default 0.2)")
-    pipe.add_argument("--gamma", type=number, default=0.0, help="gravity (default 0)")
-    pipe.add_argument("--joints", type=count, default=4, help="joints N (default 4)")
+    declared = _pipe_parameters()
+    for name, default, what in (
+        ("u", 5.4, "flow velocity"),
+        ("beta", 0.2, "mass ratio"),
+        ("gamma", 0.0, "gravity"),
+    ):
+        kind = number() if name not in declared else flags.parameter_type(declared[name])
+        pipe.add_argument(
+            f"--{name}",
+            type=kind,
+            default=default,
+            metavar="V",
+            help=f"{what} (default {default:g})",
+        )
     pipe.add_argument(
-        "--settle", type=number, default=200.0, help="time run before filming (default 200)"
+        "--joints", type=count(1), default=4, metavar="N", help="joints N (default 4)"
+    )
+    pipe.add_argument(
+        "--settle",
+        type=number(0),
+        default=200.0,
+        metavar="T",
+        help="time run before filming (default 200)",
     )
     sy.set_defaults(run=run)
+
+
+def _pipe_parameters() -> dict:
+    """The declared parameters of the model `--pipe` films (its `Parameter`s: their ranges)."""
+    offering = flags.offering("motion")
+    return dict(offering[0].parameters) if offering else {}
+
+
+#: the rendered frames' size (`hosejax.camera.synth`: 1.1 x 400 rows, 320 columns) and what each
+#: pixel costs while rendering (float64 in the frames, the drawing's temporaries)
+FRAME_PIXELS = 440 * 320
+PIXEL_BYTES = 8 * 3
 
 
 def _check(frames: int, dt: float, noise: float, unit: str = "") -> None:
@@ -90,6 +146,11 @@ def _check(frames: int, dt: float, noise: float, unit: str = "") -> None:
         raise UsageError(f"--dt must be > 0{unit}, got {dt}")
     if noise < 0:
         raise UsageError(f"--noise must be >= 0, got {noise}")
+    limits.check_memory(
+        f"--frames {frames:,} (two cameras of {FRAME_PIXELS:,} pixels each)",
+        float(frames) * 2 * FRAME_PIXELS * PIXEL_BYTES,
+        "lower --frames, or render the experiment in several runs (--out of each part)",
+    )
 
 
 def _film(truth, args):

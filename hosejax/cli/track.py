@@ -7,7 +7,10 @@ from pathlib import Path
 
 from hosejax.cli.common import UsageError, count, number
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "run", "MAX_REFINE"]
+
+#: the most sub-pixel refinement passes (each pass is one more compiled step; 1-2 converge)
+MAX_REFINE = 100
 
 
 def add_parser(sub) -> None:
@@ -35,49 +38,57 @@ def add_parser(sub) -> None:
         help="right camera rest frame",
     )
     tr.add_argument(
-        "--dt", type=number, required=True, metavar="SECONDS", help="time between frames"
+        "--dt",
+        type=number(0, exclusive=True),
+        required=True,
+        metavar="SECONDS",
+        help="time between frames",
     )
     tr.add_argument(
         "--angle",
-        type=number,
+        type=number(0, 180, exclusive="both"),
         default=30.0,
         metavar="DEG",
         help="angle between the cameras (default 30)",
     )
     tr.add_argument(
-        "--points", type=count, default=100, metavar="N", help="points along the tube (default 100)"
+        "--points",
+        type=count(2),
+        default=100,
+        metavar="N",
+        help="points along the tube (default 100)",
     )
     tr.add_argument(
         "--scale",
-        type=number,
+        type=number(0, exclusive=True),
         default=None,
         metavar="L",
         help="length per pixel (default: stay in pixels)",
     )
     tr.add_argument(
         "--threshold",
-        type=number,
+        type=number(),
         default=None,
         metavar="V",
         help="intensity between background and tube (default: automatic, Otsu)",
     )
     tr.add_argument(
         "--min-rows",
-        type=count,
+        type=count(1),
         default=None,
         metavar="K",
         help="a frame with fewer tube rows is an error (default: a tenth of the rows)",
     )
     tr.add_argument(
         "--refine",
-        type=count,
+        type=count(0, MAX_REFINE),
         default=1,
         metavar="K",
         help="sub-pixel refinement passes of each row's centre (default 1; 0: the thesis's fit (5.1) alone)",
     )
     tr.add_argument(
         "--smooth",
-        type=number,
+        type=number(0),
         default=2.0,
         metavar="ROWS",
         help="Gaussian smoothing (rows) used only to measure the arc length (default 2; 0: (5.23) on the raw centreline)",
@@ -86,6 +97,25 @@ def add_parser(sub) -> None:
     tr.add_argument("--force", action="store_true", help="replace an existing output file")
     tr.add_argument("--quiet", action="store_true")
     tr.set_defaults(run=run)
+
+
+#: bytes per (frame, point) of the tracked tube: xyz and its validity, with the arc-length resampling's
+#: temporaries (the positions, weights and indices along the rows of every point)
+POINT_BYTES = 96
+
+
+def check_memory(trials, points: int) -> None:
+    """Refuse (one line, exit 2) --points whose snapshot tensor (trials x frames x points) does not
+    fit in memory, before any frame is read (the frames are only counted)."""
+    from hosejax import limits
+    from hosejax.camera.images import list_frames
+
+    frames = sum(max(len(list_frames(t.left)), len(list_frames(t.right))) for t in trials)
+    limits.check_memory(
+        f"--points {points:,} over {frames:,} frames",
+        float(points) * frames * POINT_BYTES,
+        "lower --points (100-200 resolve the tube), or track the trials into separate files",
+    )
 
 
 def run(args) -> int:
@@ -101,8 +131,7 @@ def run(args) -> int:
     out = check_output(Path(args.out), args.force, "snapshot")  # before the work, not after
     trials = [Trial(Path(a), Path(b), Path(c), Path(d)) for a, b, c, d in zip(*lists, strict=True)]
     log = None if args.quiet else (lambda msg: print(msg, file=sys.stderr))
-    if args.refine < 0 or args.smooth < 0:
-        raise UsageError("--refine and --smooth must be >= 0")
+    check_memory(trials, args.points)
     snaps = track(
         trials,
         args.dt,

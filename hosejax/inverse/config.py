@@ -258,6 +258,41 @@ def _read_data(ctx, path_text, base: Path, info, dof, free_names) -> DataSpec:
     )
 
 
+#: bytes per optimizer step kept in memory (the loss history and its report)
+STEP_BYTES = 64
+
+
+def _check_sizes(ctx, info, settings, optimizer, spec) -> None:
+    """The fit's sizes against memory: the loss history of `optimizer.steps`, and the model's
+    equilibrium search at every point searched at once (the samples of an event scan, or the data
+    rows)."""
+    steps = optimizer.steps
+    ctx.check_memory(
+        ("optimizer", "steps"),
+        f"optimizer.steps = {steps:,}",
+        (steps + 1) * STEP_BYTES,
+        "lower optimizer.steps (a fit stops earlier at optimizer.tol anyway)",
+    )
+    terms = {k: v for k, v in info.fit_memory(settings).items() if v}
+    if not terms:
+        return
+    points = max(info.scan_samples, len(spec.params) if spec is not None else 0)
+    key = max(terms, key=terms.get)
+    ctx.check_memory(
+        tuple(key.split(".")),
+        f"the equilibrium search at {points:,} points at once ({key} = {_value(settings, key):,})",
+        points * sum(terms.values()),
+        f"lower {key}",
+    )
+
+
+def _value(settings: dict, key: str):
+    obj = settings
+    for part in key.split("."):
+        obj = obj.get(part) if isinstance(obj, dict) else getattr(obj, part, None)
+    return obj
+
+
 def parse_fit(text: str, source: str = "<fit config>", path: Path | None = None) -> FitConfig:
     ctx = Reader(source, text)
     data = load_yaml(text, source)
@@ -326,6 +361,7 @@ def parse_fit(text: str, source: str = "<fit config>", path: Path | None = None)
         ctx.whole(("optimizer", "steps"), opt.get("steps", 500), 0),
         ctx.positive(("optimizer", "tol"), opt.get("tol", 1e-12)),
     )
+    _check_sizes(ctx, info, settings, optimizer, spec)
     polish = data.get("polish", True)
     if not isinstance(polish, bool):
         raise ctx.error(("polish",), f"expected true or false, {_got(polish)}")

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-import os
-import tempfile
 from pathlib import Path
 
 import jax
@@ -33,7 +31,7 @@ def _plain(value):
 def write_fit(cfg: FitConfig, result: FitResult, out: Path) -> Path:
     """The fit's YAML file, written under a temporary name and renamed into place."""
     from hosejax import __version__
-    from hosejax.h5files import git_commit
+    from hosejax.h5files import atomic_write, git_commit
 
     out = Path(out)
     record = {
@@ -71,15 +69,8 @@ def write_fit(cfg: FitConfig, result: FitResult, out: Path) -> Path:
         "config": cfg.source,
     }
     out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            yaml.safe_dump(_plain(record), fh, sort_keys=False, width=100)
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return out
+    text = yaml.safe_dump(_plain(record), sort_keys=False, width=100)
+    return atomic_write(out, text.encode())
 
 
 def read_fit(path: Path) -> dict | None:

@@ -28,6 +28,10 @@ __all__ = [
     "trajectory_kernel",
     "fold_variables",
     "equilibrium_layout",
+    "fold_memory",
+    "trajectory_memory",
+    "equilibrium_memory",
+    "FOLD_SAMPLE_BYTES",
 ]
 
 F8, I1, I4 = np.dtype("f8"), np.dtype("i1"), np.dtype("i4")
@@ -51,6 +55,7 @@ def grid_group(cfg, variables, single_device: bool = False) -> Group:
         min(cfg.chunk, cfg.size),
         "points",
         single_device=single_device,
+        chunk_key="chunk",
     )
 
 
@@ -76,6 +81,7 @@ def fold_group(cfg, variables) -> Group:
         tuple(variables),
         per,
         f"lines along {cfg.fold_axis}",
+        chunk_key="chunk",
     )
 
 
@@ -144,6 +150,7 @@ def trajectory_group(cfg, variables, single_device: bool = False) -> Group:
         min(cfg.trajectories.chunk, total),
         "trajectories",
         single_device=single_device,
+        chunk_key="trajectories.chunk",
     )
 
 
@@ -239,3 +246,51 @@ def equilibrium_layout(
         statics += ts
         groups.append(trajectory_group(cfg, model.variables["trajectories"]))
     return ModelLayout(tuple(coords), tuple(groups), tuple(statics))
+
+
+# ---- what one item needs in memory (`hosejax.model.Model.memory_terms`) ------------------------------
+
+#: bytes per fold sample of one line: the discriminant and the cubic's coefficients at each sample,
+#: the sign-change masks and XLA's temporaries
+FOLD_SAMPLE_BYTES = 128
+#: bytes per fold slot of one line: the bracket, the bisection state and the refined values
+FOLD_SLOT_BYTES = 512
+
+
+def fold_memory(cfg) -> dict[str, int]:
+    """The working memory of one line along the fold axis (the samples and the fold slots)."""
+    return {
+        "fold_samples": cfg.fold_samples * FOLD_SAMPLE_BYTES,
+        "max_folds": cfg.max_folds * FOLD_SLOT_BYTES,
+    }
+
+
+def trajectory_memory(cfg, group, sizes, dof: int) -> dict[str, int]:
+    """One trajectory: the solver's saved states (2 dof per saved time) and the traj_x/traj_xdot
+    outputs made of them (on the device and on the host), by saveat.num; the scalars by ""."""
+    from hosejax.model import item_output_bytes
+
+    num = len(cfg.trajectories.saveat)
+    per_time = 2 * dof * 8
+    scalars = tuple(v for v in group.variables if "time" not in v.dims)
+    rest = dataclasses.replace(group, variables=scalars)
+    return {
+        "trajectories.saveat.num": num * per_time * 5,
+        "": 2 * item_output_bytes(rest, sizes) + 8 * (len(group.base_dims) + 4 + 4 * dof),
+    }
+
+
+def equilibrium_memory(model, cfg, group, sizes) -> dict[str, int]:
+    """`Model.memory_terms` of a one-dof model laid out by `equilibrium_layout`."""
+    if group.name == "traj":
+        return trajectory_memory(cfg, group, sizes, 1)
+    terms = {"": 2 * _outputs(group, sizes) + 8 * (len(group.base_dims) + 2)}
+    if group.name == "folds":
+        terms.update(fold_memory(cfg))
+    return terms
+
+
+def _outputs(group, sizes) -> int:
+    from hosejax.model import item_output_bytes
+
+    return item_output_bytes(group, sizes)

@@ -11,6 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from hosejax.drawing import save  # noqa: E402
+
 __all__ = ["figures"]
 
 
@@ -26,10 +28,7 @@ def _loss(record: dict, stem: str, outdir: Path) -> Path:
     ax.set_title(f"{record['name']}: {record['status']} ({values})", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
     path = outdir / f"{stem}_loss.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save(fig, path, dpi=120)
 
 
 def _measured(record: dict, source: Path):
@@ -109,10 +108,7 @@ def _data(record: dict, source: Path, stem: str, outdir: Path) -> Path:
     )
     ax.set_title(f"{text}; rms residual {data['rms_residual']:.2e}", fontsize=9)
     path = outdir / f"{stem}_data.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save(fig, path, dpi=120)
 
 
 def figures(record: dict, source: Path, outdir: Path) -> list[Path]:

@@ -82,7 +82,5 @@ def slices(result, outdir: Path, name: str, spec) -> list[Path]:
             fontsize=9,
         )
         path = outdir / f"{name}_{tag}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        written.append(common.save(fig, path, dpi=110, tight=False))
     return written

@@ -5,6 +5,7 @@ assembles the result from the parts.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import os
@@ -15,6 +16,7 @@ import jax
 import numpy as np
 
 from hosejax import devices as hdev
+from hosejax import locking
 from hosejax.sweep.lifecycle import (
     SweepError,
     SweepIncomplete,
@@ -24,9 +26,16 @@ from hosejax.sweep.lifecycle import (
     _finish_result,
     _open_result,
     _resume_command,
+    working_file,
 )
 from hosejax.sweep.parts import absorb_parts, part_files, part_path, parts_dir, read_part
-from hosejax.sweep.store import PartInfo, ResultError, ResultWriter, check_resumable
+from hosejax.sweep.store import (
+    PartInfo,
+    ResultError,
+    ResultWriter,
+    check_resumable,
+    stored_plan,
+)
 from hosejax.sweep.tasks import layout
 
 __all__ = ["merge_parts"]
@@ -39,19 +48,30 @@ def _run_distributed(
 
     `compute` is the single-process loop (`hosejax.sweep.runner._compute`) that fills this process's
     part; the runner passes it in, so that this module does not import the runner."""
+    t_start = time.perf_counter()
+    # 1. every process checks that it can start (process 0 takes the output's lock, held to the end);
+    # all stop if one cannot
+    problem = None
+    with contextlib.ExitStack() as held:
+        try:
+            if group.is_main:
+                held.enter_context(locking.hold(out, "hosejax sweep"))
+            _check_start(cfg, out, resume, force)
+        except (SweepError, locking.LockedError) as err:
+            problem = err
+        run = (cfg, out, lay, devices, group, resume, force, progress, log, compute)
+        return _run_checked(*run, problem, t_start)
+
+
+def _run_checked(
+    cfg, out, lay, devices, group, resume, force, progress, log, compute, problem, t_start
+) -> SweepSummary:
+    """`_run_distributed` once each process has checked whether it can start (`problem`)."""
     from hosejax.sweep import distributed as dist
 
-    t_start = time.perf_counter()
     me, n = group.process_id, group.num_processes
     fingerprint = int.from_bytes(hashlib.sha256(cfg.fingerprint().encode()).digest()[:7], "little")
     out_id = int.from_bytes(hashlib.sha256(str(out.resolve()).encode()).digest()[:7], "little")
-
-    # 1. every process checks that it can start; all stop if one cannot
-    problem = None
-    try:
-        _check_start(cfg, out, resume, force)
-    except SweepError as err:
-        problem = err
     table = dist.gather([problem is None, fingerprint, out_id, len(devices)])
     if problem is not None:
         raise problem
@@ -68,7 +88,11 @@ def _run_distributed(
         )
     described = f"{n} processes, {int(table[:, 3].sum())} devices ({devices[0].platform})"
 
-    # 2. process 0 opens the result (taking in old parts) and tells everyone the missing chunks
+    # 2. process 0's chunk sizes for every process (automatic sizes follow each machine's memory);
+    # process 0 opens the result (taking in old parts) and tells everyone the missing chunks
+    plan = dist.broadcast([g.per_task for g in lay.groups], is_source=group.is_main)
+    if not group.is_main:
+        lay = layout(cfg, per_task={g.name: int(k) for g, k in zip(lay.groups, plan, strict=True)})
     n_tasks = lay.n_tasks
     message = np.zeros(n_tasks + 2, np.int64)  # [ok, token, missing chunk flags ...]
     if group.is_main:
@@ -148,7 +172,8 @@ def _ids(ids) -> str:
 
 def _assemble(cfg, out, lay, t_start, dead, n, described) -> SweepSummary:
     parts = part_files(out)
-    writer = ResultWriter.reopen(out, cfg, lay)
+    writer = ResultWriter.reopen(working_file(out), cfg, lay)
+    writer.target = out
     try:
         t_merge = time.perf_counter()
         absorb_parts(writer, parts, cfg.fingerprint())
@@ -209,7 +234,7 @@ def merge_parts(out: Path, log=None) -> tuple[ResultWriter, int]:
             f"{parts[0]}: its stored config no longer gives the same sweep with this version of "
             "hosejax; finish the run with hosejax sweep CONFIG --resume instead"
         )
-    lay = layout(cfg)
+    lay = layout(cfg, per_task=stored_plan(parts[0]))
     for part in parts[1:]:
         try:
             check_resumable(part, cfg)
@@ -217,13 +242,20 @@ def merge_parts(out: Path, log=None) -> tuple[ResultWriter, int]:
             raise SweepError(str(err)) from None
     n = info["num_processes"]
     described = f"{n} processes ({info['devices']} on process {info['process_id']})"
-    if out.exists():
+    with locking.hold(out, "hosejax run"):
+        return _merge_locked(out, cfg, lay, parts, described)
+
+
+def _merge_locked(out, cfg, lay, parts, described) -> tuple[ResultWriter, int]:
+    working = working_file(out)
+    if working.exists():
         try:
-            writer = ResultWriter.reopen(out, cfg, lay)
+            writer = ResultWriter.reopen(working, cfg, lay)
         except ResultError as err:
             raise SweepError(str(err)) from None
     else:
         writer = ResultWriter.create(out, cfg, lay, described, jax.__version__)
+    writer.target = out
     try:
         taken = absorb_parts(writer, parts, cfg.fingerprint())
         if not writer.missing.size:

@@ -46,6 +46,13 @@ GENERIC_PLOT_KINDS = (
 DEFAULT_CHUNK = 262_144
 DEFAULT_FOLD_SAMPLES = 1024
 DEFAULT_MAX_FOLDS = 4
+#: the most folds kept per line (the fold dimension; each is bracketed and bisected)
+MAX_FOLDS = 65_536
+#: the most grid points (times initial conditions): flat indices are int64
+MAX_POINTS = 2**63 - 1
+#: bytes per value of the saved times, the fold samples and the initial conditions while they are
+#: made and laid out (the array, its copies on the device and in the layout, temporaries)
+VALUE_BYTES = 32
 #: the keys every config may have (a model adds its declared settings)
 GENERIC_KEYS = (
     "name",
@@ -98,11 +105,24 @@ def _parse_trajectories(ctx: Reader, data) -> TrajectorySpec:
         raise ctx.error((*path, "t1"), f"expected t1 > t0 ({t0:g}), got {t1:g}")
     saveat_in = ctx.mapping((*path, "saveat"), block.get("saveat", {"num": 201}), ("num",))
     num = ctx.whole((*path, "saveat", "num"), saveat_in.get("num", 201), 2)
+    ctx.check_memory(
+        (*path, "saveat", "num"),
+        f"trajectories.saveat.num = {num:,} saved times",
+        num * VALUE_BYTES,
+        "lower trajectories.saveat.num or split the run in time (t0, t1)",
+    )
     saveat = np.linspace(t0, t1, num)
     axes = {}
     for key in ("x0", "xdot0"):
         spec = block.get(key, {"values": [0.0]})
         axes[key] = ctx.axis(key, spec, path=(*path, key), ordered=False).values
+    n_ic = len(axes["x0"]) * len(axes["xdot0"])
+    ctx.check_memory(
+        path,
+        f"{n_ic:,} initial conditions (x0 times xdot0)",
+        n_ic * 4 * VALUE_BYTES,
+        "give fewer x0 or xdot0 values, or split them into several runs",
+    )
     solver = ctx.string((*path, "solver"), block.get("solver", "Tsit5"))
     if solver not in SOLVERS:
         raise ctx.error(
@@ -214,9 +234,22 @@ def _parse_folds(ctx: Reader, data: dict, compute, axes) -> tuple[str | None, in
     fold_samples = DEFAULT_FOLD_SAMPLES
     if "fold_samples" in data:
         fold_samples = ctx.whole(("fold_samples",), data["fold_samples"], 2)
+        ctx.check_memory(
+            ("fold_samples",),
+            f"fold_samples = {fold_samples:,}",
+            fold_samples * VALUE_BYTES,
+            "lower fold_samples (the folds are refined by bisection between samples)",
+        )
     max_folds = DEFAULT_MAX_FOLDS
     if "max_folds" in data:
         max_folds = ctx.whole(("max_folds",), data["max_folds"], 1)
+        ctx.check_count(
+            ("max_folds",),
+            "max_folds",
+            max_folds,
+            MAX_FOLDS,
+            "lower max_folds (fold_<axis>_count still says how many were found)",
+        )
     return fold_axis, fold_samples, max_folds
 
 
@@ -290,6 +323,16 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
             )
         axes.append(ctx.axis(key, spec, check=model.check))
 
+    points = 1
+    for axis in axes:
+        points *= axis.num
+    ctx.check_count(
+        ("grid",),
+        "the number of grid points",
+        points,
+        MAX_POINTS,
+        "split the grid into several runs",
+    )
     trajectories = None
     if "trajectories" in compute:
         if "trajectories" not in data:
@@ -297,6 +340,13 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
                 ("compute",), "compute includes trajectories: add a trajectories: block with t1"
             )
         trajectories = _parse_trajectories(ctx, data["trajectories"])
+        ctx.check_count(
+            ("trajectories",),
+            "the number of trajectories (grid points times initial conditions)",
+            points * trajectories.n_ic,
+            MAX_POINTS,
+            "split the grid or the initial conditions into several runs",
+        )
     elif "trajectories" in data:
         raise ctx.error(("trajectories",), "a trajectories block needs trajectories in compute")
     fold_axis, fold_samples, max_folds = _parse_folds(ctx, data, compute, axes)
@@ -334,6 +384,7 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         description=description,
         source=text,
         path=path,
+        source_name=source,
     )
     legacy = {k: None for m in MODELS.values() for k in m.legacy_semantic_keys}
     object.__setattr__(cfg, "model_semantic", {**legacy, **model.semantic(cfg)})

@@ -18,8 +18,11 @@ gives the processes their identity and four synchronisation points (see `runner.
 from __future__ import annotations
 
 import dataclasses
+import errno
+import math
 import os
 import re
+import socket
 import time
 
 import numpy as np
@@ -38,9 +41,9 @@ __all__ = [
 ]
 
 #: how long a process that stopped sending heartbeats is waited for, and how long `initialize` waits
-#: for all processes to connect (seconds)
+#: for all processes to connect (seconds; `hosejax sweep --startup-timeout`)
 HEARTBEAT_TIMEOUT_S = 100
-INIT_TIMEOUT_S = 300
+INIT_TIMEOUT_S = 120
 
 _ADDRESS = re.compile(r"^(\[[0-9a-fA-F:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
 
@@ -122,7 +125,7 @@ def initialize(
     process_id: int | None = None,
     *,
     heartbeat_timeout_s: int = HEARTBEAT_TIMEOUT_S,
-    init_timeout_s: int = INIT_TIMEOUT_S,
+    init_timeout_s: float = INIT_TIMEOUT_S,
     log=None,
 ) -> ProcessGroup | None:
     """Join the multi-process runtime: from the flags, else from a cluster environment, else None
@@ -155,18 +158,22 @@ def initialize(
         count = flags[1] if flags is not None else found[1]
         ident = f"process {flags[2]}" if flags is not None else "a process"
         log(f"joining a {count}-process run as {ident} ({where}); waiting for the others ...")
+    if (
+        flags is not None
+    ):  # the runtime aborts (a C++ stack trace) where these fail: check them first
+        _rendezvous(flags[0], flags[1], flags[2], init_timeout_s)
     try:
         if flags is not None:
             jax.distributed.initialize(
                 flags[0],
                 flags[1],
                 flags[2],
-                initialization_timeout=init_timeout_s,
+                initialization_timeout=max(1, math.ceil(init_timeout_s)),
                 heartbeat_timeout_seconds=heartbeat_timeout_s,
             )
         else:
             jax.distributed.initialize(
-                initialization_timeout=init_timeout_s,
+                initialization_timeout=max(1, math.ceil(init_timeout_s)),
                 heartbeat_timeout_seconds=heartbeat_timeout_s,
             )
     except Exception as err:  # the runtime raises several types (XlaRuntimeError, ValueError, ...)
@@ -183,6 +190,132 @@ def initialize(
         flags[0] if flags is not None else str(jax.distributed.global_state.coordinator_address),
         how,
     )
+
+
+def _split_address(address: str) -> tuple[str, int]:
+    host, port = address.rsplit(":", 1)
+    return host.strip("[]"), int(port)
+
+
+def _family(host: str) -> int:
+    return socket.AF_INET6 if ":" in host else socket.AF_INET
+
+
+def _rendezvous(address: str, n: int, me: int, timeout_s: float) -> None:
+    """Meet every process on the coordinator's port before the runtime starts, so that the failures
+    it would abort on (a port in use, a process 0 that never comes, a process that never joins, two
+    processes with one id) end with one line (`DistributedError`) instead.
+
+    Process 0 listens on the port, waits (at most `timeout_s`) for a hello from each of 1 .. n-1, then
+    answers them all ``go`` and closes the port, which the runtime's coordinator then takes; the others
+    connect (retrying until process 0 listens) and wait for the answer."""
+    host, port = _split_address(address)
+    deadline = time.monotonic() + timeout_s
+    wait_more = "(--startup-timeout to wait longer)"
+    if me == 0:
+        listener = socket.socket(_family(host), socket.SOCK_STREAM)
+        listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            listener.bind(("", port))
+        except OSError as err:
+            listener.close()
+            why = (
+                "is in use"
+                if err.errno == errno.EADDRINUSE
+                else f"cannot be opened ({err.strerror})"
+            )
+            raise DistributedError(
+                f"--coordinator {address}: port {port} {why} on this host (process 0 runs the "
+                "coordinator there); choose another free port for every process"
+            ) from None
+        listener.listen(n)
+        peers: dict[int, socket.socket] = {}
+        try:
+            while len(peers) < n - 1:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    absent = [str(i) for i in range(1, n) if i not in peers]
+                    for conn in peers.values():
+                        _say(conn, "stop: process(es) " + ", ".join(absent) + " never joined")
+                    raise DistributedError(
+                        f"process(es) {', '.join(absent)} did not join the {n}-process run at "
+                        f"{address} within {timeout_s:g} s {wait_more}; start every process 0 to "
+                        f"{n - 1} with the same --coordinator and --num-processes"
+                    )
+                listener.settimeout(min(left, 1.0))
+                try:
+                    conn, _ = listener.accept()
+                except TimeoutError:
+                    continue
+                conn.settimeout(max(1.0, min(10.0, left)))
+                try:
+                    hello = conn.recv(64).decode(errors="replace").split()
+                except OSError:
+                    conn.close()
+                    continue
+                if len(hello) != 3 or hello[0] != "hosejax" or not hello[1].isdigit():
+                    conn.close()  # not one of ours (a port scanner, another program)
+                    continue
+                pid, count = int(hello[1]), hello[2]
+                if count != str(n) or pid in peers or not 0 < pid < n:
+                    why = (
+                        f"--num-processes {count} where process 0 has {n}"
+                        if count != str(n)
+                        else f"process id {pid} is taken or not in 1 .. {n - 1}"
+                    )
+                    _say(conn, f"stop: {why}")
+                    conn.close()
+                    continue
+                peers[pid] = conn
+            for conn in peers.values():
+                _say(conn, "go")
+            for conn in peers.values():  # the others close first (their side keeps TIME_WAIT)
+                try:
+                    conn.recv(1)
+                except OSError:
+                    pass
+        finally:
+            for conn in peers.values():
+                conn.close()
+            listener.close()
+        return
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise DistributedError(
+                f"process 0 did not answer at {address} within {timeout_s:g} s {wait_more}; start "
+                "process 0 with the same --coordinator, and check that its host and port are "
+                "reachable from this one"
+            )
+        try:
+            conn = socket.create_connection((host, port), timeout=min(left, 2.0))
+        except OSError:
+            time.sleep(min(0.2, max(0.0, left)))
+            continue
+        with conn:
+            try:
+                conn.sendall(f"hosejax {me} {n}\n".encode())
+                conn.settimeout(max(1.0, deadline - time.monotonic()))
+                answer = conn.recv(256).decode(errors="replace").strip()
+            except OSError:
+                answer = ""
+        if answer == "go":
+            return
+        if answer.startswith("stop: "):
+            raise DistributedError(f"process 0 at {address} refused this process: {answer[6:]}")
+        if not answer:  # the listener went (process 0 stopped waiting, or another program): retry
+            time.sleep(0.2)
+            continue
+        raise DistributedError(
+            f"{address} is not a hosejax coordinator (it answered {answer[:40]!r})"
+        )
+
+
+def _say(conn: socket.socket, text: str) -> None:
+    try:
+        conn.sendall((text + "\n").encode())
+    except OSError:
+        pass
 
 
 def gather(values) -> np.ndarray:

@@ -9,6 +9,7 @@ single-process loop (`hosejax.sweep.runner`) and the multi-process side (`hoseja
 from __future__ import annotations
 
 import dataclasses
+import os
 import shutil
 from pathlib import Path
 
@@ -80,13 +81,34 @@ def _resume_command(cfg: SweepConfig, out: Path, distributed: bool) -> str:
     return how + (f" --out {out}" if out != cfg.output else "")
 
 
+def pending_path(out: Path) -> Path:
+    """Where a `--force` run over an existing result writes the new one until it is complete (the old
+    file stays in place until then, and is replaced by a rename)."""
+    out = Path(out)
+    return out.with_name(f".{out.name}.replacing")
+
+
+def working_file(out: Path) -> Path:
+    """The file a run of `out` writes: the unfinished replacement of a `--force` run where there is
+    one, else `out` itself."""
+    pending = pending_path(out)
+    return pending if pending.exists() else Path(out)
+
+
 def _check_start(cfg: SweepConfig, out: Path, resume: bool, force: bool) -> None:
     """Refuse to start (SweepError) where the output exists and neither --resume nor --force says what
     to do with it, or where --resume would continue a file of another config. Reads only."""
     parts = part_files(out)
-    if force or not (out.exists() or parts):
+    pending = pending_path(out)
+    if force or not (out.exists() or parts or pending.exists()):
         return
     if not resume:
+        if pending.exists():
+            raise SweepError(
+                f"{out}: a --force run that was to replace it stopped before the end (its new "
+                f"result is in {pending}; {out} is unchanged); add --resume to finish the "
+                "replacement, or --force to start it over"
+            )
         if out.exists():
             raise SweepError(
                 f"{out} exists; add --resume to continue it, or --force to overwrite it"
@@ -96,8 +118,8 @@ def _check_start(cfg: SweepConfig, out: Path, resume: bool, force: bool) -> None
             "--resume to finish it, or --force to start over"
         )
     try:
-        if out.exists():
-            check_resumable(out, cfg)
+        if out.exists() or pending.exists():
+            check_resumable(working_file(out), cfg)
         for part in parts:
             check_resumable(part, cfg)
     except ResultError as err:
@@ -110,17 +132,24 @@ def _open_result(
     """Create the result file, or reopen it for --resume taking in the chunks of any parts left by a
     multi-process run (`_check_start` has said this is allowed)."""
     folder = parts_dir(out)
+    pending = pending_path(out)
     if force and folder.exists():
         shutil.rmtree(folder)
-    if out.exists() and not force:
+    if (out.exists() or pending.exists()) and not force:
         try:
-            writer = ResultWriter.reopen(out, cfg, lay)
+            writer = ResultWriter.reopen(working_file(out), cfg, lay)
         except ResultError as err:
             raise SweepError(str(err)) from None
     else:
         if resume and not out.exists() and not folder.exists():
             log(f"{out} does not exist yet: starting the sweep from the beginning")
-        writer = ResultWriter.create(out, cfg, lay, described, jax.__version__)
+        if pending.exists():  # what a stopped --force run left: started over
+            pending.unlink()
+        # with --force over an existing result, the new one is written beside it and renamed into
+        # place when complete (`_finish_result`): a run stopped part-way leaves the old file intact
+        path = pending if out.exists() else out
+        writer = ResultWriter.create(path, cfg, lay, described, jax.__version__)
+    writer.target = Path(out)
     parts = part_files(out)
     if parts:
         try:
@@ -135,8 +164,20 @@ def _open_result(
 
 
 def _finish_result(writer: ResultWriter) -> None:
-    """Mark the result complete and remove the parts it was assembled from."""
+    """Mark the result complete, put a `--force` run's new result in place of the old one, and remove
+    the parts it was assembled from."""
     writer.finish()
-    folder = parts_dir(writer.path)
+    if writer.path != writer.target:
+        writer.close()
+        os.replace(writer.path, writer.target)
+    folder = parts_dir(writer.target)
     if folder.exists():
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def _saved_where(writer: ResultWriter) -> str:
+    """'in out.h5', or, for a --force run's unfinished replacement, where it is and that the old
+    result is unchanged."""
+    if writer.path == writer.target:
+        return f"in {writer.path}"
+    return f"in {writer.path}, the replacement of {writer.target} (which is unchanged until it completes)"

@@ -104,4 +104,12 @@ def open_result(path: str | Path) -> Result:
     except ResultError:
         f.close()
         raise
+    status = f.attrs.get("status")
+    if status is None:
+        f.close()
+        raise ResultError(
+            f"{path}: not a complete hosejax sweep result: no 'status' attribute (the file was "
+            "damaged or written by another program); run the sweep again: hosejax sweep CONFIG "
+            f"--force --out {path}"
+        )
     return Result(path, f)

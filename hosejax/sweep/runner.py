@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hosejax import devices as hdev
+from hosejax import limits, locking
 from hosejax.spec import SweepConfig
 from hosejax.sweep import tasks
 from hosejax.sweep.assemble import _run_distributed
@@ -35,9 +36,12 @@ from hosejax.sweep.lifecycle import (
     _finish_result,
     _open_result,
     _resume_command,
+    _saved_where,
+    working_file,
 )
+from hosejax.sweep.parts import part_files
 from hosejax.sweep.progress import Progress
-from hosejax.sweep.store import Layout
+from hosejax.sweep.store import Layout, stored_plan
 from hosejax.sweep.tasks import layout
 
 __all__ = ["run_sweep", "layout"]
@@ -149,14 +153,29 @@ def run_sweep(
     """
     log = log or (lambda msg: print(msg, file=sys.stderr))
     out = Path(out) if out is not None else cfg.output
-    lay = layout(cfg)
+    lay = _planned_layout(cfg, out, resume and not force)
     devices = list(jax.local_devices() if devices is None else devices)
     if processes is not None and processes.num_processes > 1:
         return _run_distributed(
             cfg, out, lay, devices, processes, resume, force, progress, log, _compute
         )
     described = _describe_devices(lay, devices)
+    with locking.hold(out, "hosejax sweep"):  # one writer per output, for the whole run
+        return _run_locked(cfg, out, lay, devices, described, resume, force, progress, log)
 
+
+def _planned_layout(cfg: SweepConfig, out: Path, resume: bool) -> Layout:
+    """The run's layout: for --resume, the chunk sizes of the file being continued (or of a part a
+    multi-process run left), else the config's, fitted to this machine's memory."""
+    if resume:
+        for path in (working_file(out), *part_files(out)):
+            plan = stored_plan(path) if path.exists() else None
+            if plan is not None:
+                return layout(cfg, per_task=plan)
+    return layout(cfg)
+
+
+def _run_locked(cfg, out, lay, devices, described, resume, force, progress, log) -> SweepSummary:
     _check_start(cfg, out, resume, force)
     writer = _open_result(cfg, out, lay, resume, force, described, log)
     if not writer.missing.size:
@@ -201,7 +220,7 @@ def _run_tasks(
     cfg, writer, lay, mesh, ndev, described, stop_request, progress, resume_hint, label=""
 ) -> SweepSummary:
     """Compute every chunk `writer` should hold and lacks, then finish it."""
-    out = writer.path
+    out = writer.target
     t_start = time.perf_counter()
     computed = 0
     skipped = int(writer.done.sum())
@@ -283,7 +302,19 @@ def _run_tasks(
         done, total = int((writer.done & writer.share).sum()), int(writer.share.sum())
         writer.close()
         raise SweepInterrupted(
-            f"interrupted: {done} of {total} chunks are saved in {out}; to finish it, {resume_hint}"
+            f"interrupted: {done} of {total} chunks are saved {_saved_where(writer)}; to finish it, "
+            f"{resume_hint}"
+        ) from None
+    except OSError as err:  # a part (sparse) or a filesystem without reservation ran out of space
+        if not limits.is_disk_full(err):
+            raise
+        done, total = int((writer.done & writer.share).sum()), int(writer.share.sum())
+        with contextlib.suppress(Exception):
+            writer.close()
+        raise limits.disk_full(
+            writer.path,
+            f"{done} of {total} chunks are saved and the file can be continued: free space, then "
+            f"{resume_hint}",
         ) from None
     finally:
         writer.close()

@@ -27,6 +27,7 @@ so a process killed at any moment (SIGKILL included) leaves a file whose metadat
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
 import os
 from pathlib import Path
@@ -35,7 +36,7 @@ import h5py
 import numpy as np
 from h5py import h5d, h5p, h5s, h5t
 
-from hosejax import h5files
+from hosejax import h5files, limits
 from hosejax.errors import UserError
 from hosejax.grid import flat_range_slabs
 from hosejax.model import Coordinate
@@ -48,10 +49,26 @@ __all__ = [
     "PartInfo",
     "check_resumable",
     "check_bookkeeping",
+    "stored_plan",
 ]
 
 FORMAT_VERSION = 1
 _BOOK = "_hosejax"
+#: room for a result's metadata (object headers, attributes, the config text) beyond its data
+_METADATA_BYTES = 1 << 20
+
+
+def _reserve(path: Path) -> None:
+    """Reserve the disk blocks of the whole file now (the datasets are allocated but sparse), so that
+    later writes of raw data cannot fail for want of space. Filesystems without the call skip it."""
+    fd = os.open(path, os.O_RDWR)
+    try:
+        os.posix_fallocate(fd, 0, os.fstat(fd).st_size)
+    except OSError as err:
+        if err.errno not in (errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL):
+            raise
+    finally:
+        os.close(fd)
 
 
 class ResultError(UserError, ValueError):
@@ -125,12 +142,37 @@ class Layout:
     def n_tasks(self) -> int:
         return sum(g.n_tasks for g in self.groups)
 
+    @property
+    def data_bytes(self) -> int:
+        """The bytes a result file of this layout holds once created (every dataset is allocated at
+        its full size when the file is made): every group's variables (the group's index space times
+        the variable's own dimensions), the coordinates, the fixed variables and the `task_done`
+        flags. A Python int (no overflow); HDF5's metadata comes on top."""
+        sizes = {c.name: len(c.values) for c in self.coords}
+        total = sum(_array_bytes(c.values) for c in self.coords)
+        for g in self.groups:
+            for var in g.variables:
+                n = 1
+                for dim in (*g.base_dims, *var.dims):
+                    n *= int(sizes[dim])
+                total += n * np.dtype(var.dtype).itemsize
+        total += sum(_array_bytes(np.asarray(data)) for _, _, data, _ in self.statics)
+        return int(total + self.n_tasks)
+
+
+def _array_bytes(values: np.ndarray) -> int:
+    if values.dtype == object:  # labels, stored as variable-length strings
+        return sum(len(str(v).encode()) + 16 for v in values.reshape(-1))
+    return int(values.nbytes)
+
 
 class ResultWriter:
     """Creates (or reopens for resume) a result file and writes chunks into it."""
 
     def __init__(self, path: Path, file: h5py.File, layout: Layout):
         self.path = path
+        #: the file this one becomes when complete (itself, or the result a --force run replaces)
+        self.target = path
         self.file = file
         self.layout = layout
         self._done = file[_BOOK]["task_done"]
@@ -156,9 +198,17 @@ class ResultWriter:
         jax_version: str,
         part: PartInfo | None = None,
     ) -> ResultWriter:
-        """A new result file (or, with `part`, one process's part of a multi-process run)."""
+        """A new result file (or, with `part`, one process's part of a multi-process run).
+
+        The disk space the file needs is checked first (`DiskSpaceError`, exit 1, where it is not
+        free) and, for a result, reserved when it is created (`posix_fallocate`), so that the run
+        cannot fail later on a full disk; a part (sparse: only its chunks) is checked for its share."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
+        need = layout.data_bytes
+        if part is not None:
+            need = need * int(np.sum(part.share)) // max(1, len(part.share))
+        limits.check_disk(path, need + _METADATA_BYTES, "the result")
         tmp = path.with_name(f".{path.name}.creating-{os.getpid()}")
         try:
             with h5py.File(tmp, "w", libver="earliest") as f:
@@ -199,7 +249,15 @@ class ResultWriter:
                 a["grid_points"] = 0
                 a["grid_s"] = 0.0
                 a["status"] = "incomplete"
+            if part is None:
+                _reserve(tmp)
             os.replace(tmp, path)
+        except OSError as err:
+            if not limits.is_disk_full(err):
+                raise
+            raise limits.disk_full(
+                path, "nothing was written: free space or write it elsewhere (--out)", need
+            ) from None
         finally:
             if tmp.exists():
                 tmp.unlink()
@@ -346,6 +404,11 @@ def check_bookkeeping(f: h5py.File, path: Path, layout: Layout | None = None) ->
     where = f"{path}: damaged bookkeeping"
     fix = "remove it or use --force to start over"
     book = f[_BOOK]
+    if "status" not in f.attrs:
+        raise ResultError(
+            f"{path}: not a complete hosejax sweep result: no 'status' attribute (the file was "
+            f"damaged or written by another program); {fix}"
+        )
     if "task_done" not in book:
         raise ResultError(f"{where} (no task_done); {fix}")
     done = np.asarray(book["task_done"][...])
@@ -375,6 +438,19 @@ def _check_same_config(f: h5py.File, path: Path, cfg: SweepConfig) -> None:
             f"{path}: refusing to resume: it was written by a different config "
             f"(differs in: {what}); use the config that made it, or --force to start over"
         )
+
+
+def stored_plan(path: Path) -> dict[str, int] | None:
+    """The chunk sizes (group name -> items per chunk) an existing result or part was laid out with,
+    or None where `path` is missing or not readable as one (the start-up checks then say why). A
+    resumed or merged run keeps them: automatic chunk sizes follow the memory of the machine that
+    started the run."""
+    try:
+        with h5py.File(path, "r") as f:
+            plan = json.loads(f[_BOOK].attrs["plan"])
+        return {str(g["group"]): int(g["per_task"]) for g in plan}
+    except (OSError, KeyError, ValueError, TypeError):
+        return None
 
 
 def check_resumable(path: Path, cfg: SweepConfig) -> None:

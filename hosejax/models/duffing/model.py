@@ -116,6 +116,9 @@ trajectories: {t1: 1.0, saveat: {num: 5}, x0: {values: [0.5]}, xdot0: {values: [
     def layout(self, cfg) -> ModelLayout:
         return shared.equilibrium_layout(self, cfg, eq.N_BRANCHES, eq.N_MODES, "time t")
 
+    def memory_terms(self, cfg, group, sizes):
+        return shared.equilibrium_memory(self, cfg, group, sizes)
+
     def kernel(self, cfg, group, task=0):
         fixed = self.fixed_params(cfg)
         names = cfg.axis_names

@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 
+from hosejax.limits import SizeError
 from hosejax.model import Coordinate, Group, GroupKernel, Model, ModelLayout, Residual, Variable
 from hosejax.models import shared
 from hosejax.models.tube3.model import STABLE_FLAGS
@@ -17,9 +18,14 @@ __all__ = ["MPoint"]
 
 F8, I1, I4 = np.dtype("f8"), np.dtype("i1"), np.dtype("i4")
 SCALINGS = ("fixed_h", "fixed_length")
+#: the most segments: the Jacobians and the linearization are dense (2(n-1))^2 per start and root, and
+#: LAPACK indexes them with 32-bit integers
+MAX_SEGMENTS = 20_001
+#: the most roots kept per point (the branch dimension; eigenvalues are computed for every one)
+MAX_ROOTS = 65_536
 SEARCH_FIELDS = (
     Setting("box", "positive", "search equilibria with |x_i| <= box", 12.0),
-    Setting("starts", "whole", "Newton starts in the box", 256, minimum=1),
+    Setting("starts", "whole", "Newton starts in the box", 256, minimum=1, bytes_each=64),
     Setting(
         "method", "choice", "how the starts fill the box", "halton", choices=("halton", "grid")
     ),
@@ -32,6 +38,8 @@ SEARCH_FIELDS = (
         "size of the branch dimension (more found: n_equilibria says)",
         16,
         minimum=1,
+        maximum=MAX_ROOTS,
+        bytes_each=64,
     ),
 )
 
@@ -63,10 +71,59 @@ def _n_segments(reader, path, value, values):
                 path, f"the refinement study needs a list of segment counts, {got(value)}"
             )
         n_list = tuple(reader.whole((*path, i), v, 2) for i, v in enumerate(value))
+        for i, n in enumerate(n_list):
+            _check_segments(reader, (*path, i), n)
         if len(set(n_list)) != len(n_list) or list(n_list) != sorted(n_list):
             raise reader.error(path, "the segment counts must be increasing")
         return n_list
-    return reader.whole(path, value, 2)
+    n = reader.whole(path, value, 2)
+    _check_segments(reader, path, n)
+    return n
+
+
+def _check_segments(reader, path, n):
+    reader.check_count(
+        path,
+        ".".join(str(p) for p in path),
+        n,
+        MAX_SEGMENTS,
+        "the Jacobians are dense (2(n-1))^2 per Newton start; use fewer segments",
+    )
+
+
+def n_starts(search: Search, dof: int) -> int:
+    """How many start points `search.start_points(dof)` makes (the grid method: at least 2 per dof;
+    above 2^64 the count is capped there), without making them."""
+    if search.method != "grid":
+        return search.starts
+    per = max(2, int(round(search.starts ** (1.0 / dof))))
+    if dof * np.log2(per) > 64:
+        return 1 << 64
+    return per**dof
+
+
+def _check_starts(reader, settings) -> None:
+    """The start points of the equilibrium search (made once, on the host: (starts, dof) floats)."""
+    search = settings["search"]
+    d = max((settings["n_segments"], *settings["n_segments_list"])) - 1
+    count = n_starts(search, d)
+    if search.method == "grid" and count > search.starts:
+        if count >= 1 << 64:
+            per = max(2, int(round(search.starts ** (1.0 / d))))
+            raise reader.size_error(
+                ("search", "method"),
+                SizeError(
+                    f"the grid method puts at least {per} starts on each of the {d:,} dofs, "
+                    f"{per}^{d:,} starts in all, more than the 2^64 hosejax allows; use fewer "
+                    "segments (the halton method takes up to 45)"
+                ),
+            )
+    reader.check_memory(
+        ("search", "method" if count > search.starts else "starts"),
+        f"{count:,} Newton starts of {d:,} dofs",
+        count * d * 8 * 4,
+        "lower search.starts (or n_segments)",
+    )
 
 
 def _study(reader, path, value, values):
@@ -107,6 +164,7 @@ class MPoint(Model):
             "number of segments n (n - 1 dofs; a list for the study)",
             REQUIRED,
             minimum=2,
+            maximum=MAX_SEGMENTS,
             parse=_n_segments,
         ),
         *STRUCTURE,
@@ -121,7 +179,12 @@ class MPoint(Model):
     )
     point_options = (
         Setting(
-            "n_segments", "whole", "mpoint: number of segments (>= 2; N - 1 dofs)", None, minimum=2
+            "n_segments",
+            "whole",
+            "mpoint: number of segments (>= 2; N - 1 dofs)",
+            None,
+            minimum=2,
+            maximum=MAX_SEGMENTS,
         ),
         Setting(
             "mu_closure",
@@ -139,11 +202,24 @@ class MPoint(Model):
         ),
         Setting("box", "positive", "mpoint: search equilibria with |x_i| <= B (default 12)", 12.0),
         Setting(
-            "max_roots", "whole", "mpoint: report at most K equilibria (default 64)", 64, minimum=1
+            "max_roots",
+            "whole",
+            "mpoint: report at most K equilibria (default 64)",
+            64,
+            minimum=1,
+            maximum=MAX_ROOTS,
         ),
     )
     fit_settings = (
-        Setting("n_segments", "whole", "number of segments n (n - 1 dofs)", 3, minimum=2),
+        Setting(
+            "n_segments",
+            "whole",
+            "number of segments n (n - 1 dofs)",
+            3,
+            minimum=2,
+            maximum=MAX_SEGMENTS,
+            hint="the Jacobians are dense (2(n-1))^2 per Newton start; use fewer segments",
+        ),
         *STRUCTURE,
     )
     scan_samples = 201
@@ -204,6 +280,10 @@ trajectories: {t1: 0.5, saveat: {num: 3}, x0: {values: [0.0]}, xdot0: {values: [
     def check_fit(self, settings):
         return {**settings, "search": settings["search"] or Search()}
 
+    def fit_memory(self, settings) -> dict[str, int]:
+        """Bytes one equilibrium search of a fit needs, by key (see `memory_terms`)."""
+        return _search_memory(settings["n_segments"] - 1, settings["search"] or Search())
+
     def check_config(self, reader, data, settings, axes, fixed):
         settings = dict(settings)
         if settings["search"] is None:
@@ -231,6 +311,7 @@ trajectories: {t1: 0.5, saveat: {num: 3}, x0: {values: [0.0]}, xdot0: {values: [
             raise reader.error(
                 ("n_segments",), "halton starts support up to 45 segments; use search.method: grid"
             )
+        _check_starts(reader, settings)
         return settings
 
     def semantic(self, cfg):
@@ -243,6 +324,22 @@ trajectories: {t1: 0.5, saveat: {num: 3}, x0: {values: [0.0]}, xdot0: {values: [
         }
 
     # -- sweeps ------------------------------------------------------------------------------------
+
+    def memory_terms(self, cfg, group, sizes):
+        terms = super().memory_terms(cfg, group, sizes)
+        if group.name == "refine":  # every scaling of the largest segment count, on the grid's axis
+            d = max(cfg.n_segments_list) - 1
+            points = cfg.size
+            return {
+                "": terms[""] * points,
+                **{k: v * points for k, v in _search_memory(d, cfg.search).items()},
+            }
+        d = cfg.n_segments - 1
+        if group.name == "traj":  # the settled branch: the same search at t1
+            terms = shared.trajectory_memory(cfg, group, sizes, d)
+        for key, nbytes in _search_memory(d, cfg.search).items():
+            terms[key] = terms.get(key, 0) + nbytes
+        return terms
 
     def layout(self, cfg) -> ModelLayout:
         from hosejax.models.mpoint import kernels
@@ -404,6 +501,21 @@ trajectories: {t1: 0.5, saveat: {num: 3}, x0: {values: [0.0]}, xdot0: {values: [
 
 
 _ANALYZE: dict = {}  # compiled equilibrium searches, by structure and search
+
+
+def _search_memory(d: int, search: Search) -> dict[str, int]:
+    """Bytes of one point's equilibrium search and stability (`equations.analyze`), by the key that
+    sets them: the Newton starts (each with its d x d Jacobian and LU, nine line-search trials) and
+    their pairwise distances (starts^2 x d), the eigenvalues of the 2d x 2d linearization per root."""
+    s = n_starts(search, d) + 1
+    r = search.max_roots
+    newton = s * (3 * d * d + 24 * d) * 8
+    eigen = r * (4 * d * d * 8 * 4 + 2 * d * 16 * 4)
+    terms = {"search.starts": s * s * (d * 16 + 3)}
+    terms["search.starts" if s >= d else "n_segments"] += newton
+    key = "search.max_roots" if r >= 2 * d else "n_segments"
+    terms[key] = terms.get(key, 0) + eigen
+    return terms
 
 
 def _get(options, key):

@@ -22,7 +22,11 @@ import functools
 
 import numpy as np
 
-__all__ = ["beam_roots", "modes", "matrices", "eigenvalues", "N_MODES"]
+__all__ = ["beam_roots", "modes", "matrices", "eigenvalues", "N_MODES", "MAX_MODES"]
+
+#: the most Galerkin modes: the beam roots' cosh(lambda) overflows float64 above lambda = 710
+#: (mode 227), and the 600-point quadrature of the mode integrals loses orthonormality before mode 400
+MAX_MODES = 226
 
 N_MODES = 12
 _QUADRATURE = 600

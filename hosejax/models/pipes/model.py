@@ -9,7 +9,7 @@ import numpy as np
 
 from hosejax.model import Coordinate, Model, ModelLayout
 from hosejax.models import shared
-from hosejax.models.pipes import report
+from hosejax.models.pipes import cantilever, report
 from hosejax.models.pipes.articulated import PARAMETERS, PipeParams
 from hosejax.settings import Setting
 
@@ -45,14 +45,35 @@ def _e(reader, path, value, values):
     return e
 
 
+#: the most degrees of freedom (joints, beam modes): the matrices of the first-order system are dense
+#: (2N)^2 per point and sample, and LAPACK indexes them with 32-bit integers
+MAX_DOF = 20_000
+#: the most stability crossings kept per point (the crossing dimension)
+MAX_CROSSINGS = 65_536
+
 FLOW = Setting(
     "critical_flow",
     "block",
     "where the critical flow velocity is looked for (then bisection)",
     fields=(
         Setting("u_max", "positive", "search u in (0, u_max]", 20.0),
-        Setting("samples", "whole", "samples of the growth rate along u", 200, minimum=3),
-        Setting("max_crossings", "whole", "size of the crossing dimension", 4, minimum=1),
+        Setting(
+            "samples",
+            "whole",
+            "samples of the growth rate along u",
+            200,
+            minimum=3,
+            bytes_each=32,
+        ),
+        Setting(
+            "max_crossings",
+            "whole",
+            "size of the crossing dimension",
+            4,
+            minimum=1,
+            maximum=MAX_CROSSINGS,
+            bytes_each=32,
+        ),
     ),
     build=FlowSpec,
 )
@@ -62,7 +83,9 @@ CYCLE = Setting(
     "nonlinear runs from near the straight state (limit cycles)",
     fields=(
         Setting("t1", "positive", "end time tau", 300.0),
-        Setting("samples", "whole", "saved samples of the free end", 3001, minimum=16),
+        Setting(
+            "samples", "whole", "saved samples of the free end", 3001, minimum=16, bytes_each=32
+        ),
         Setting("amplitude0", "positive", "initial angle of every joint", 1e-3),
         Setting("rtol", "positive", "relative tolerance of the solve", 1e-8),
         Setting("settle_tol", "positive", "steady amplitude tolerance", 1e-3),
@@ -90,6 +113,28 @@ class _Pipe(Model):
 
     def check_config(self, reader, data, settings, axes, fixed):
         return {**settings, "flow": settings["critical_flow"], "cycle": settings.get("limit_cycle")}
+
+    def memory_terms(self, cfg, group, sizes):
+        """Per point: the matrices (six N x N, the 2N x 2N first-order matrix and its eigenvalues) at
+        the point's u, at every sample along u and through each crossing's bisection (`critical_flow`),
+        and the nonlinear run's saved states (`limit_cycle`)."""
+        terms = super().memory_terms(cfg, group, sizes)
+        dof_key = "n_joints" if "n_joints" in cfg.settings else "n_modes"
+        d = cfg.settings[dof_key]
+        eig = (4 * d * d) * 8 * 6 + 2 * d * 16 * 4  # the first-order matrix, LAPACK's workspace
+        mats = 6 * d * d * 8 + (3 * d * d * 8 * 4 if dof_key == "n_joints" else 0)  # + autodiff
+        terms[dof_key] = mats + eig
+        flow = cfg.flow
+        if flow is not None and "critical_flow" in cfg.compute:
+            key = "critical_flow.samples" if flow.samples >= 4 * d else dof_key
+            terms[key] = terms.get(key, 0) + flow.samples * (eig + 16)
+            key = "critical_flow.max_crossings" if flow.max_crossings >= 4 * d else dof_key
+            terms[key] = terms.get(key, 0) + flow.max_crossings * (eig + 64)
+        cycle = cfg.cycle
+        if cycle is not None and "limit_cycle" in cfg.compute:
+            terms["limit_cycle.samples"] = cycle.samples * (2 * d * 8 * 2 + 64)
+            terms[dof_key] += 32 * d * d * 8  # the solver's stages and its Jacobian-free field
+        return terms
 
     def layout(self, cfg) -> ModelLayout:
         from hosejax.models.pipes import kernels
@@ -136,7 +181,15 @@ class ArticulatedPipe(_Pipe):
     description = "the articulated cantilevered pipe conveying fluid (Benjamin 1961): flutter"
     compute = ("stability", "critical_flow", "limit_cycle")
     settings = (
-        Setting("n_joints", "whole", "number of joints N (N tubes)", 8, minimum=1),
+        Setting(
+            "n_joints",
+            "whole",
+            "number of joints N (N tubes)",
+            8,
+            minimum=1,
+            maximum=MAX_DOF,
+            hint="the matrices are dense (2N)^2 per point; use fewer joints (or model: continuum)",
+        ),
         Setting(
             "e",
             "number",
@@ -199,7 +252,15 @@ class ContinuumPipe(_Pipe):
     description = "the continuous cantilevered pipe conveying fluid (Galerkin, beam modes): flutter"
     compute = ("stability", "critical_flow")
     settings = (
-        Setting("n_modes", "whole", "beam modes of the Galerkin expansion", 14, minimum=2),
+        Setting(
+            "n_modes",
+            "whole",
+            "beam modes of the Galerkin expansion",
+            14,
+            minimum=2,
+            maximum=cantilever.MAX_MODES,
+            hint="the clamped-free beam modes overflow float64 beyond it; use fewer modes",
+        ),
         FLOW,
     )
     example = """\

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from hosejax.drawing import PlotError  # noqa: E402
+from hosejax.drawing import PlotError, save  # noqa: E402
 
 
 def is_articulated(result) -> bool:
@@ -54,10 +54,7 @@ def figure(result, path: Path) -> Path:
     ax.grid(True, alpha=0.3)
     if labels[0]:
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save(fig, path, dpi=120)
 
 
 def limit_cycles(result, path: Path) -> Path:
@@ -97,10 +94,7 @@ def limit_cycles(result, path: Path) -> Path:
     a3.set_ylabel("free end Y_L / L")
     a3.legend(fontsize=8)
     fig.suptitle(f"{result.attrs.get('name', '')}: the flapping pipe past its flutter boundary")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save(fig, path, dpi=120)
 
 
 def stability_map(result, path: Path) -> Path:
@@ -121,10 +115,7 @@ def stability_map(result, path: Path) -> Path:
     ax.set_xlabel(axes[0])
     ax.set_ylabel(axes[1])
     ax.set_title(f"{result.attrs.get('name', '')}: u_cf over ({axes[0]}, {axes[1]})", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save(fig, path, dpi=120)
 
 
 def figures(result, outdir: Path) -> list[Path]:

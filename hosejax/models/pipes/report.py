@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from hosejax.errors import UserError
+from hosejax.models.pipes import cantilever
 from hosejax.settings import Setting
 
 __all__ = [
@@ -41,7 +42,16 @@ ARTICULATED_OPTIONS = (
     ),
 )
 CONTINUUM_OPTIONS = (
-    Setting("modes", "whole", "continuum: Galerkin modes (default 14)", 14, minimum=2),
+    Setting(
+        "modes",
+        "whole",
+        "continuum: Galerkin modes (default 14)",
+        14,
+        minimum=2,
+        maximum=cantilever.MAX_MODES,
+        hint="the clamped-free beam modes overflow float64 beyond it; 14 (the default) already "
+        "converge the first crossings, compare 14 and 28 to check",
+    ),
 )
 #: the search along u: (0, u_max] sampled `num` times, then bisection
 SEARCH_DEFAULTS = {"u_max": 20.0, "num": 400}

@@ -108,6 +108,9 @@ trajectories: {t1: 1.0, saveat: {num: 5}, x0: {values: [0.0]}, xdot0: {values: [
             self, cfg, tube3.N_BRANCHES, tube3.N_MODES, "time tau = t/T of (3.38)"
         )
 
+    def memory_terms(self, cfg, group, sizes):
+        return shared.equilibrium_memory(self, cfg, group, sizes)
+
     def kernel(self, cfg, group, task=0):
         import jax.numpy as jnp
 

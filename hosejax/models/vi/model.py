@@ -23,6 +23,11 @@ SCHEMES = {
 }
 DEFAULT_SCHEMES = {"oscillator": ("variational", "euler"), "circle": ("polar", "rk4")}
 INITIAL = {"oscillator": ("x0", "v0"), "circle": ("theta0", "omega0")}
+#: bytes per kept step of the step and time coordinates (with their temporaries)
+STEP_COORD_BYTES = 32
+#: bytes per step and scheme of one parameter point's run: the state (x, y, vx, vy), the velocities,
+#: the energy and the constraint computed from it, the stacked schemes and the Newton stepper's status
+STEP_BYTES = {"oscillator": 8 * 10, "circle": 8 * 16}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,6 +94,12 @@ def _integrate_block(model: str) -> Setting:
         save_every = ctx.whole((*path, "save_every"), block.get("save_every", 1), 1)
         if steps % save_every:
             raise ctx.error((*path, "save_every"), f"must divide steps ({steps}), got {save_every}")
+        ctx.check_memory(
+            (*path, "steps"),
+            f"integrate.steps = {steps:,} ({steps // save_every + 1:,} kept steps)",
+            (steps // save_every + 1) * STEP_COORD_BYTES,
+            "lower integrate.steps (or keep fewer with save_every), or split the run in time",
+        )
         schemes_in = block.get("schemes", list(DEFAULT_SCHEMES[model]))
         if isinstance(schemes_in, str):
             schemes_in = [schemes_in]
@@ -151,6 +162,18 @@ class _VI(Model):
     def semantic(self, cfg):
         return {"integrate": cfg.integrate.semantic()}
 
+    def memory_terms(self, cfg, group, sizes):
+        """Per parameter point: every scheme's whole run (each step, before save_every keeps some)
+        and the kept outputs, by integrate.steps."""
+        from hosejax.model import item_output_bytes
+
+        it = cfg.integrate
+        run = len(it.schemes) * (it.steps + 2) * STEP_BYTES[self.name]
+        return {
+            "integrate.steps": run + 2 * item_output_bytes(group, sizes),
+            "": 8 * (len(group.base_dims) + 2),
+        }
+
     def layout(self, cfg) -> ModelLayout:
         from hosejax.models.vi import kernels
 
@@ -170,6 +193,7 @@ class _VI(Model):
             kernels.variables(cfg),
             kernels.per_task(cfg),
             "parameter points",
+            chunk_key="chunk",
         )
         return ModelLayout(coords, (group,), statics)
 

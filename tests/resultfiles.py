@@ -1,0 +1,42 @@
+"""Shared by the tests of result files: every dataset of a file, the comparison of two results value
+for value, and a sweep long enough (35 chunks of about 0.1 s each) to be killed, found running or
+stopped in the middle. Nothing here imports hosejax."""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+
+#: long enough to kill a process in the middle of it (a `str.format` template: {out}, braces doubled)
+LONG = """\
+model: tube3
+params: {{rho: 9.0}}
+grid:
+  u0: {{start: 0.01, stop: 1.2, num: 80}}
+  xi: {{start: 0.01, stop: 15.0, num: 600}}
+compute: [equilibria, stability, folds]
+fold_axis: u0
+fold_samples: 256
+chunk: 6000
+output: {out}
+"""
+
+
+def datasets(path) -> dict:
+    """Every dataset of the file (coordinates, variables and the chunk bookkeeping)."""
+    data = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(
+            lambda name, obj: (
+                data.__setitem__(name, obj[...]) if isinstance(obj, h5py.Dataset) else None
+            )
+        )
+    return data
+
+
+def assert_identical(path, reference: dict) -> None:
+    """The datasets of `path` equal `reference` (from `datasets`) value for value, NaNs in place."""
+    got = datasets(path)
+    assert got.keys() == reference.keys()
+    for k, v in reference.items():
+        np.testing.assert_array_equal(got[k], v, err_msg=k)

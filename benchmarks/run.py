@@ -26,6 +26,7 @@ WORKLOADS = {
     "equilibria": "bench_equilibria",
     "koopman": "bench_koopman",
     "mpoint": "bench_mpoint",
+    "pack": "bench_pack",
     "trajectories": "bench_trajectories",
     "variational": "bench_variational",
 }

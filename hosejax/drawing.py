@@ -1,4 +1,10 @@
-"""Shared plotting helpers: branch colours, axis labels, reading arrays from a result."""
+"""Shared plotting helpers: the colour-blind-safe palette, axis labels, reading arrays from a result,
+and `save` (the one place a figure becomes a file).
+
+Colours are the Okabe-Ito palette (Okabe & Ito 2008), distinguishable with every common colour-vision
+deficiency; stability is told by the line style as well (stable solid and thick, unstable dashed and
+thin), never by colour alone. The two branches that meet at the tube's saddle-node fold (1 and 2 of
+the tube3 cubic) are blue and orange."""
 
 from __future__ import annotations
 
@@ -9,16 +15,39 @@ import numpy as np
 
 from hosejax.errors import UserError
 
+#: the Okabe-Ito palette
+OKABE_ITO = {
+    "black": "#000000",
+    "orange": "#E69F00",
+    "sky_blue": "#56B4E9",
+    "bluish_green": "#009E73",
+    "yellow": "#F0E442",
+    "blue": "#0072B2",
+    "vermillion": "#D55E00",
+    "reddish_purple": "#CC79A7",
+}
 #: one colour per branch, shared by every figure (branch 0 is x = 0)
 BRANCH_COLORS = (
-    "black",
-    "tab:blue",
-    "tab:green",
-    "tab:red",
-    "tab:purple",
-    "tab:orange",
-    "tab:brown",
+    OKABE_ITO["black"],
+    OKABE_ITO["bluish_green"],
+    OKABE_ITO["blue"],
+    OKABE_ITO["orange"],
+    OKABE_ITO["reddish_purple"],
+    OKABE_ITO["sky_blue"],
+    OKABE_ITO["vermillion"],
 )
+#: equilibria drawn as dots (the m-point tube): stable blue, unstable orange
+STABLE_COLOR = OKABE_ITO["blue"]
+UNSTABLE_COLOR = OKABE_ITO["orange"]
+#: line styles of a branch where it is stable / unstable (its colour is the branch's)
+STABLE_STYLE = {"ls": "-", "lw": 2.2}
+UNSTABLE_STYLE = {"ls": "--", "lw": 1.2}
+#: saddle-node (fold) markers
+FOLD_COLOR = OKABE_ITO["vermillion"]
+#: the resolution of saved figures (`hosejax plot --dpi`)
+DPI = 200
+#: the formats `hosejax plot --format` writes
+FORMATS = ("png", "pdf", "svg")
 SYMBOLS = {
     "u0": "$u_0$",
     "xi": r"$\xi$",
@@ -108,7 +137,35 @@ def selected_branches(spec, n_branches: int) -> list[int]:
     return list(spec.branches)
 
 
-def save(fig, path, dpi: int = 120, tight: bool = True):
+def new_figure(ax=None, **subplots):
+    """`(fig, ax)`: the figure of a given axes, or a new single-panel figure (`plt.subplots(**subplots)`)."""
+    if ax is not None:
+        return ax.figure, ax
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(**subplots)
+
+
+def new_figure_3d(ax=None, figsize=(8, 6.4)):
+    """`(fig, ax)` as `new_figure`, for a 3-D panel (a given `ax` must have projection="3d")."""
+    if ax is not None:
+        if getattr(ax, "name", "") != "3d":
+            raise PlotError("this figure is three-dimensional: pass an ax with projection='3d'")
+        return ax.figure, ax
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=figsize)
+    return fig, fig.add_subplot(projection="3d")
+
+
+def finish(fig, tight: bool = True):
+    """Lay out a finished figure (tight, unless its layout is its own) and return it."""
+    if tight:
+        fig.tight_layout()
+    return fig
+
+
+def save(fig, path, dpi: int = DPI, tight: bool = True):
     """Lay out, write and close a figure; returns the path.
 
     The image is written under a temporary name beside `path` and renamed into place, so that a

@@ -92,12 +92,68 @@ def git_commit() -> str | None:
         return None
 
 
+#: the CF version every hosejax file follows (its global `Conventions` attribute)
+CONVENTIONS = "CF-1.8"
+
+
+#: units that UDUNITS does not know, written as "1" with what they are in the `comment`
+PIXEL_UNITS = {
+    "px": "in pixels",
+    "length units (--scale per pixel)": "in the length units of --scale (the length of a pixel)",
+}
+
+
+def cf_attrs(dtype, long_name: str = "", units: str = "", comment: str = "", flags=()) -> dict:
+    """The CF-1.8 attributes of a variable: `long_name`, `units` ("1" for dimensionless; none for
+    strings), `comment`, `flag_values` (of the variable's dtype) and `flag_meanings` for status or
+    type codes, and `_FillValue` NaN on floating-point variables (they use NaN for missing)."""
+    dtype = np.dtype(dtype)
+    if units in PIXEL_UNITS:  # image units are no UDUNITS unit: dimensionless, said in the comment
+        said = PIXEL_UNITS[units]
+        units, comment = "1", f"{said}; {comment}" if comment else said
+    out: dict = {}
+    if long_name:
+        out["long_name"] = long_name
+    if dtype.kind not in "OSUT":
+        out["units"] = units or "1"
+    if comment:
+        out["comment"] = comment
+    if flags:
+        out["flag_values"] = np.array([v for v, _ in flags], dtype=dtype)
+        out["flag_meanings"] = " ".join(m.replace(" ", "_") for _, m in flags)
+    if dtype.kind == "f" and not flags:
+        out["_FillValue"] = np.array(np.nan, dtype=dtype)
+    return out
+
+
+def string_values(values) -> np.ndarray:
+    """Labels as variable-length UTF-8 strings: netCDF-4 NC_STRING, read back as `str` by h5netcdf
+    and xarray (so `ds.sel(coord="x")` works), where fixed-length bytes would come back as bytes."""
+    return np.array(
+        [v.decode() if isinstance(v, bytes) else str(v) for v in np.asarray(values).reshape(-1)],
+        dtype=h5py.string_dtype("utf-8"),
+    ).reshape(np.shape(values))
+
+
+def _stored(values) -> np.ndarray:
+    arr = np.asarray(values)
+    return string_values(arr) if arr.dtype.kind in "OSU" else arr
+
+
+def set_attrs(ds, attrs: dict) -> None:
+    """Write the attributes `attrs` on `ds` (a dataset or file)."""
+    for k, v in attrs.items():
+        ds.attrs[k] = v
+
+
 def provenance(f: h5py.File, kind: str) -> None:
-    """Global attributes every hosejax file carries: kind, versions, creation time, command, commit."""
+    """Global attributes every hosejax file carries: `Conventions` (CF-1.8), kind, versions,
+    creation time, command, commit."""
     import jax
 
     import hosejax
 
+    f.attrs["Conventions"] = CONVENTIONS
     f.attrs["hosejax_kind"] = kind
     f.attrs["hosejax_version"] = hosejax.__version__
     f.attrs["jax_version"] = jax.__version__
@@ -109,27 +165,35 @@ def provenance(f: h5py.File, kind: str) -> None:
 
 
 def dimension(
-    f: h5py.File, name: str, values, units: str = "", long_name: str = ""
+    f: h5py.File, name: str, values, units: str = "", long_name: str = "", comment: str = ""
 ) -> h5py.Dataset:
-    """A coordinate variable (a dimension scale) that xarray reads as a named dimension."""
-    ds = f.create_dataset(name, data=np.asarray(values))
+    """A coordinate variable (a dimension scale) that xarray reads as a named dimension; labels are
+    stored as UTF-8 strings (read back as `str`), numbers get `units` ("1" when dimensionless)."""
+    ds = f.create_dataset(name, data=_stored(values))
     ds.make_scale(name)
-    if units:
-        ds.attrs["units"] = units
-    if long_name:
-        ds.attrs["long_name"] = long_name
+    attrs = cf_attrs(ds.dtype, long_name, units, comment)
+    attrs.pop("_FillValue", None)  # coordinates have no missing values
+    set_attrs(ds, attrs)
     return ds
 
 
 def variable(
-    f: h5py.File, name: str, data, dims: tuple[str, ...], units: str = "", long_name: str = ""
+    f: h5py.File,
+    name: str,
+    data,
+    dims: tuple[str, ...],
+    units: str = "",
+    long_name: str = "",
+    comment: str = "",
+    flags=(),
+    coordinates: str = "",
 ):
-    """A data variable with its dimensions attached (the scales must exist)."""
-    ds = f.create_dataset(name, data=np.asarray(data))
+    """A data variable with its dimensions attached (the scales must exist) and its CF attributes
+    (`cf_attrs`; `coordinates`: the auxiliary coordinates it uses, space-separated)."""
+    ds = f.create_dataset(name, data=_stored(data))
     for i, d in enumerate(dims):
         ds.dims[i].attach_scale(f[d])
-    if units:
-        ds.attrs["units"] = units
-    if long_name:
-        ds.attrs["long_name"] = long_name
+    set_attrs(ds, cf_attrs(ds.dtype, long_name, units, comment, flags))
+    if coordinates:
+        ds.attrs["coordinates"] = coordinates
     return ds

@@ -120,8 +120,11 @@ def check_parameters(table: dict[str, Parameter], name: str, value) -> None:
 
 @dataclasses.dataclass(frozen=True)
 class Variable:
-    """One output variable: its name, the model dimensions it adds after the grid's, its dtype, a
-    long_name, its units and, for status or type codes, `flags`: ((value, meaning), ...)."""
+    """One output variable: its name, the model dimensions it adds after the grid's, its dtype, a short
+    `long_name` (a few words: the label plots and xarray print), its `units` (UDUNITS; "" means
+    dimensionless and is written as CF's "1"), a `comment` with the long explanation and, for status
+    or type codes, `flags`: ((value, meaning), ...), written as CF `flag_values` (of the variable's
+    dtype) and `flag_meanings` (the meanings, space-separated words)."""
 
     name: str
     dims: tuple[str, ...]
@@ -129,6 +132,21 @@ class Variable:
     long_name: str
     units: str = ""
     flags: tuple[tuple[int, str], ...] = ()
+    comment: str = ""
+
+    @property
+    def flag_values(self) -> np.ndarray:
+        return np.array([v for v, _ in self.flags], dtype=self.dtype)
+
+    @property
+    def flag_meanings(self) -> str:
+        return " ".join(m.replace(" ", "_") for _, m in self.flags)
+
+    def attrs(self) -> dict:
+        """The CF-1.8 attributes of the variable (`hosejax.h5files.cf_attrs`)."""
+        from hosejax.h5files import cf_attrs
+
+        return cf_attrs(self.dtype, self.long_name, self.units, self.comment, self.flags)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -426,9 +444,10 @@ class Model(abc.ABC):
         """A simulated motion to film (`hosejax synth`): true centrelines over `frames` frames."""
         raise NotImplementedError(f"model {self.name} has no motion to film")
 
-    def plot(self, result, spec, outdir) -> list | None:
-        """Draw the model's own figures of `result` into `outdir` (PNG paths), or None to leave it to
-        the generic plots (which read the declared dimensions)."""
+    def plot(self, result, spec, outdir=None) -> dict | None:
+        """The model's own figures of `result`, `{name: matplotlib Figure}` (the names are the file
+        stems `hosejax plot` saves them as; nothing is written here, `outdir` is unused), or None to
+        leave it to the generic plots (which read the declared dimensions)."""
         return None
 
     def offers(self, capability: str) -> bool:
@@ -439,3 +458,39 @@ class Model(abc.ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
+
+
+def params_repr(params) -> str:
+    """`repr` of a parameter pytree (a `Model.Params`) that shows its values: `Tube3Params(h=0.1, ...)`.
+
+    A scalar prints as the shortest float that reads back the same, a short vector as a list, a
+    larger array as its dtype and shape with its finite range (`f64[5,3](0.01..1.2)`); JAX tracers
+    (inside `jit`/`vmap`) print as equinox prints them (`f64[]`). Shared by every model's `Params`
+    class as ``__repr__ = params_repr``.
+    """
+    import equinox as eqx
+    import jax
+
+    def show(value) -> str:
+        if isinstance(value, jax.core.Tracer):
+            return eqx.tree_pformat(value, short_arrays=True)
+        if not isinstance(value, jax.Array | np.ndarray | np.generic):
+            return repr(value)
+        a = np.asarray(value)
+        if a.dtype.kind not in "biuf":
+            return eqx.tree_pformat(value, short_arrays=True)
+        if a.ndim == 0:
+            return repr(a.item())
+        if a.ndim == 1 and a.size <= 6:
+            return "[" + ", ".join(repr(x) for x in a.tolist()) + "]"
+        kind = "bool" if a.dtype.kind == "b" else f"{a.dtype.kind}{a.dtype.itemsize * 8}"
+        head = f"{kind}[{','.join(map(str, a.shape))}]"
+        finite = a[np.isfinite(a)] if a.dtype.kind == "f" else a.ravel()
+        if finite.size == 0 or a.dtype.kind == "b":
+            return head
+        return f"{head}({finite.min():.4g}..{finite.max():.4g})"
+
+    fields = ", ".join(
+        f"{f.name}={show(getattr(params, f.name))}" for f in dataclasses.fields(params) if f.repr
+    )
+    return f"{type(params).__name__}({fields})"

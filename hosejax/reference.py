@@ -28,6 +28,9 @@ GENERIC = {
     "plot": "`{kind, branches, title}`: how `hosejax plot` draws it",
     "trajectories": "`{t1, t0, saveat: {num}, x0, xdot0, rtol, atol, solver, dt0, max_steps, "
     "diverge, diverge_xdot, singular_tol, settle_tol, chunk}`: an ensemble of time integrations",
+    "storage": "`{compress: true}`: when the sweep is complete, rewrite the result chunked and "
+    "compressed (gzip + shuffle; the same values, dims and attributes; `hosejax pack` does it for "
+    "an existing result); default false, not part of the fingerprint",
 }
 
 
@@ -67,14 +70,17 @@ def _settings_rows(settings, prefix=""):
 def _variables_rows(model):
     for kind, variables in model.variables.items():
         for v in variables:
-            flags = ", ".join(f"{k} {m}" for k, m in v.flags)
+            flags = ", ".join(
+                f"{k} `{m}`" for k, m in zip(v.flag_values, v.flag_meanings.split(), strict=True)
+            )
+            meaning = f"*{v.long_name}*" + (f": {v.comment}" if v.comment else "")
             yield (
                 f"`{v.name}`",
                 kind,
                 "(" + ", ".join(v.dims) + ")",
                 str(v.dtype),
-                v.units or "—",
-                v.long_name + (f" (flags: {flags})" if flags else ""),
+                v.units or "1",
+                meaning + (f" (flags: {flags})" if flags else ""),
             )
 
 
@@ -145,7 +151,20 @@ def format_reference() -> str:
         "`name`, `config` (the YAML text), `param_<name>` for each fixed parameter, `created`, "
         "`jax_version`, `devices`, `git_commit`, timings, and `status`: `complete` only once every "
         "chunk is written) and a group `/_hosejax` (invisible to xarray) with the per-chunk "
-        "bookkeeping and the config's fingerprint for `--resume`.\n"
+        "bookkeeping and the config's fingerprint for `--resume`. While a sweep runs every dataset "
+        "is contiguous and allocated up front (crash safety); a complete result may be *packed* "
+        "(`storage: {compress: true}` in the config, or `hosejax pack RESULT.h5`): rewritten, "
+        "through a temporary file and a rename, with chunks of about 256 KiB balanced over the "
+        "grid's axes, gzip + shuffle (readable by h5py, netCDF-C and xarray "
+        "without plugins), everything else unchanged.\n\n"
+        "Every file hosejax writes (results, parts, snapshots, Koopman files) follows CF-1.8 "
+        '(`Conventions = "CF-1.8"`): every variable has `units` (`1` when dimensionless; pixels '
+        "are `1` with a `comment` saying so), a short `long_name` with the explanation in `comment`, "
+        "status and type codes have `flag_values` (of the variable's dtype) and `flag_meanings`, "
+        "floating-point variables have `_FillValue` NaN (NaN marks what is missing), string labels "
+        "(`scheme`, `scaling`, `coord`) are UTF-8 strings that xarray reads as `str`, and data "
+        "variables name the auxiliary coordinates they use (`x0`, `xdot0`, `time`, `lc_t`) in "
+        "`coordinates`. In the tables below, *meaning* is the *`long_name`*, then the `comment`.\n"
     ]
     for name, m in MODELS.items():
         if m.variables:

@@ -121,6 +121,8 @@ class SweepConfig(SettingsAttributes):
     source: str = ""  # the YAML text
     path: Path | None = None
     source_name: str = ""  # where the YAML text came from, as errors name it (the file's path)
+    #: `storage: {compress: true}`: pack the result once complete (how it is stored: not semantic)
+    compress: bool = False
 
     @property
     def shape(self) -> tuple[int, ...]:

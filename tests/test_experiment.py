@@ -63,7 +63,8 @@ def test_snapshot_file_opens_in_xarray_with_named_dimensions(experiment):
     try:
         assert ds["xyz"].dims == ("trial", "time", "point", "coord")
         assert ds["centre_left"].dims == ("trial", "time", "row")
-        assert ds["xyz"].attrs["units"] == "px"
+        # CF-1.8: UDUNITS has no pixel, so pixels are units "1" with a comment saying so
+        assert ds["xyz"].attrs["units"] == "1" and "pixels" in ds["xyz"].attrs["comment"]
     finally:
         ds.close()
 

@@ -142,7 +142,7 @@ LAYERS = [
     ("models", ("models",)),
     ("engine", ("sweep", "inverse", "camera", "koopman")),
     ("plots", ("plots",)),
-    ("cli", ("cli", "reference", "__init__", "__main__")),  # the package's public face and the docs
+    ("cli", ("cli", "api", "reference", "__init__", "__main__")),  # the public face and the docs
 ]
 
 

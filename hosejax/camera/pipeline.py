@@ -219,29 +219,32 @@ def write_snapshots(path: Path, s: Snapshots, force: bool = False) -> Path:
         ntrial, nframe, npoint, _ = s.xyz.shape
         rows = s.centre_left.shape[-1]
         h5files.dimension(
-            f, "trial", np.arange(ntrial), long_name="trial (a pair of frame folders)"
+            f, "trial", np.arange(ntrial), long_name="trial", comment="a pair of frame folders"
         )
-        h5files.dimension(f, "time", s.time, "s", "time of each frame, frame k at k dt")
+        h5files.dimension(f, "time", s.time, "s", "time", "of each frame, frame k at k dt")
         h5files.dimension(
             f,
             "point",
             np.arange(npoint),
-            long_name="material point, arc length k*arc_step from the top",
+            long_name="material point",
+            comment="arc length k*arc_step from the top",
         )
         h5files.dimension(
             f,
             "coord",
-            np.array([b"x", b"y", b"z"]),
-            long_name="x (right camera), y (5.5), z (height below the top)",
+            np.array(["x", "y", "z"]),
+            long_name="Cartesian component",
+            comment="x (right camera), y (5.5), z (height below the top)",
         )
-        h5files.dimension(f, "row", np.arange(rows), "px", "image row from the top")
+        h5files.dimension(f, "row", np.arange(rows), "", "image row", "counted from the top")
         h5files.variable(
             f,
             "xyz",
             s.xyz,
             ("trial", "time", "point", "coord"),
             s.units,
-            "tube centreline at equal arc-length steps (5.23)-(5.25)",
+            "tube centreline",
+            "at equal arc-length steps (5.23)-(5.25)",
         )
         h5files.variable(
             f,
@@ -249,28 +252,30 @@ def write_snapshots(path: Path, s: Snapshots, force: bool = False) -> Path:
             s.valid.astype(np.int8),
             ("trial", "time", "point"),
             "",
+            "point on the tracked tube",
             "1 where the point lies on the tracked tube, 0 past its end (xyz NaN)",
+            flags=((0, "past_the_end"), (1, "on_the_tube")),
         )
         for name, data, what in (
-            ("centre_left", s.centre_left, "left camera centreline (5.1), column px, NaN: no tube"),
-            (
-                "centre_right",
-                s.centre_right,
-                "right camera centreline (5.1), column px, NaN: no tube",
-            ),
+            ("centre_left", s.centre_left, "left camera centreline"),
+            ("centre_right", s.centre_right, "right camera centreline"),
         ):
-            h5files.variable(f, name, data, ("trial", "time", "row"), "px", what)
+            h5files.variable(
+                f, name, data, ("trial", "time", "row"), "px", what, "(5.1), column; NaN: no tube"
+            )
         for name, data, what in (
             ("rest_left", s.rest_left, "left camera rest centreline (Fig 5.3)"),
             ("rest_right", s.rest_right, "right camera rest centreline (Fig 5.3)"),
         ):
-            h5files.variable(f, name, data, ("trial", "row"), "px", what)
+            h5files.variable(f, name, data, ("trial", "row"), "px", what, "column")
         for name, data, what in (
             ("threshold_left", s.threshold_left, "intensity threshold, left camera"),
             ("threshold_right", s.threshold_right, "intensity threshold, right camera"),
-            ("arc_step", s.arc_step, "arc length between consecutive points"),
         ):
-            h5files.variable(f, name, data, ("trial",), "", what)
+            h5files.variable(f, name, data, ("trial",), "", what, "grey levels")
+        h5files.variable(
+            f, "arc_step", s.arc_step, ("trial",), s.units, "arc length between points"
+        )
         f.attrs["dt"] = s.dt
         f.attrs["angle_deg"] = s.angle_deg
         f.attrs["units"] = s.units

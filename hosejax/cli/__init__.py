@@ -17,6 +17,7 @@ from hosejax.cli import (
     info,
     koopman,
     merge,
+    pack,
     plot,
     point,
     scan,
@@ -38,7 +39,21 @@ from hosejax.errors import UserError
 __all__ = ["main", "build_parser", "COMMANDS", "UsageError", "exit_code", "one_line"]
 
 #: the commands, in the order `hosejax --help` lists them
-COMMANDS = (point, scan, sweep, fit, flutter, merge, plot, info, track, koopman, synth, schema)
+COMMANDS = (
+    point,
+    scan,
+    sweep,
+    fit,
+    flutter,
+    merge,
+    pack,
+    plot,
+    info,
+    track,
+    koopman,
+    synth,
+    schema,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

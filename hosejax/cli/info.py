@@ -23,6 +23,38 @@ def add_parser(sub) -> None:
     info.set_defaults(run=run)
 
 
+def _text(value) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+def _metadata(d) -> str:
+    """A variable's CF metadata in one line: units, long_name, flags (value=meaning)."""
+    attrs = d.attrs
+    parts = []
+    if "units" in attrs:
+        parts.append(f"[{_text(attrs['units'])}]")
+    if "long_name" in attrs:
+        parts.append(_text(attrs["long_name"]))
+    if "flag_values" in attrs and "flag_meanings" in attrs:
+        values = np.atleast_1d(attrs["flag_values"])
+        meanings = _text(attrs["flag_meanings"]).split()
+        parts.append(
+            "(" + ", ".join(f"{int(v)}={m}" for v, m in zip(values, meanings, strict=False)) + ")"
+        )
+    if "coordinates" in attrs:
+        parts.append(f"coordinates: {_text(attrs['coordinates'])}")
+    return " ".join(parts)
+
+
+def _comments(f) -> list[str]:
+    """The `comment` of every variable that has one (the long explanation of its long_name)."""
+    return [
+        f"    {name:<16} {_text(d.attrs['comment'])}"
+        for name, d in f.items()
+        if hasattr(d, "attrs") and "comment" in d.attrs
+    ]
+
+
 def _info_other(path: Path) -> bool:
     """`info` for the snapshot and Koopman files (not sweep results); False if it is neither."""
     import h5py
@@ -44,7 +76,11 @@ def _info_other(path: Path) -> bool:
         print("  variables:")
         for name, d in f.items():
             dims = [dim[0].name.lstrip("/") if len(dim) else "?" for dim in d.dims]
-            print(f"    {name:<16} ({', '.join(dims)}) {d.dtype}")
+            print(f"    {name:<16} ({', '.join(dims)}) {d.dtype} {_metadata(d)}".rstrip())
+        notes = _comments(f)
+        if notes:
+            print("  comments:")
+            print("\n".join(notes))
     return True
 
 
@@ -73,7 +109,14 @@ def run(args) -> int:
         print(f"  fixed parameters: {', '.join(f'{k}={v:g}' for k, v in r.params().items())}")
         print("  variables:")
         for name, d in r.variables.items():
-            print(f"    {name:<16} ({', '.join(r.dims(name))}) {d.dtype}")
+            line = f"    {name:<16} ({', '.join(r.dims(name))}) {d.dtype} {_metadata(d)}"
+            print(line.rstrip())
+        notes = [n for n in _comments(r.file) if n.split()[0] in r.variables]
+        if notes:
+            print("  comments:")
+            print("\n".join(notes))
+        if a.get("Conventions"):
+            print(f"  conventions: {a['Conventions']}")
         print(
             f"  provenance: hosejax {a.get('hosejax_version')}, jax {a.get('jax_version')}, "
             f"devices {a.get('devices')}, git {a.get('git_commit', 'unknown')}, created {a.get('created')}"

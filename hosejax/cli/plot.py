@@ -1,48 +1,68 @@
-"""`hosejax plot`: the figures of a sweep result, a fit or a Koopman analysis (PNG paths printed)."""
+"""`hosejax plot`: the figures of a sweep result, a fit or a Koopman analysis (file paths printed).
+
+The figures are drawn as matplotlib `Figure` objects by `hosejax.plots.figures` and written here, and
+only here, by `hosejax.plots.save_figures`. The command draws off-screen: it selects matplotlib's Agg
+backend for itself when it runs (importing hosejax never changes the backend)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from hosejax.cli.common import input_file
+from hosejax.cli.common import count, input_file
+from hosejax.drawing import DPI, FORMATS
 
 __all__ = ["add_parser", "run"]
+
+#: the --dpi range (the default is `hosejax.drawing.DPI`)
+DPI_RANGE = (20, 1200)
 
 
 def add_parser(sub) -> None:
     plot = sub.add_parser(
         "plot",
-        help="draw the figures that fit a sweep result (PNG)",
-        description="Draw the figures that fit a complete sweep result as PNG files and print their paths.",
+        help="draw the figures that fit a sweep result (PNG, PDF or SVG)",
+        description="Draw the figures that fit a complete sweep result, a fit's record or a Koopman "
+        "analysis as PNG (or PDF, SVG) files and print their paths.",
     )
     plot.add_argument("result", metavar="RESULT.h5")
     plot.add_argument(
-        "--out", metavar="DIR", help="folder for the PNGs (default: the result's folder)"
+        "--out", metavar="DIR", help="folder for the figures (default: the result's folder)"
+    )
+    plot.add_argument(
+        "--format",
+        choices=FORMATS,
+        default="png",
+        help="file format of the figures (default png)",
+    )
+    plot.add_argument(
+        "--dpi",
+        type=count(*DPI_RANGE),
+        default=DPI,
+        metavar="N",
+        help=f"resolution in dots per inch (default {DPI})",
     )
     plot.set_defaults(run=run)
 
 
-def run(args) -> int:
-    from hosejax.inverse.records import read_fit
-    from hosejax.plots import koopman as koopman_plots
-    from hosejax.plots import plot_result
-    from hosejax.sweep.results import open_result
+def _offscreen() -> None:
+    """Draw with Agg: a command has no screen to show figures on (before pyplot makes a figure)."""
+    import matplotlib
 
+    if matplotlib.get_backend().lower() != "agg":
+        matplotlib.use("Agg")
+
+
+def run(args) -> int:
     source = input_file(
         args.result,
         "a result file",
         "give the .h5 a sweep or hosejax koopman wrote, or a fit's .yaml",
     )
-    record = read_fit(source)
-    if record is not None:
-        from hosejax.plots.fit import figures as fit_figures
+    _offscreen()
+    from hosejax.plots import figures, save_figures
 
-        paths = fit_figures(record, source, Path(args.out) if args.out else source.parent)
-    elif koopman_plots.is_koopman(args.result):
-        paths = koopman_plots.figures(source, Path(args.out) if args.out else source.parent)
-    else:
-        with open_result(args.result) as result:
-            paths = plot_result(result, Path(args.out) if args.out else result.path.parent)
+    outdir = Path(args.out) if args.out else source.parent
+    paths = save_figures(figures(source), outdir, format=args.format, dpi=args.dpi)
     for path in paths:
         print(path)
     return 0

@@ -39,6 +39,12 @@ $b = W^{-1}U_r^* x_0$, solved as such. When $X$ has full column rank, untruncate
 method give the same eigenvalues: $X^+Y = C$ (the first $m-2$ columns of $Y$ are columns of $X$)
 and $C = (VS^{-1})\,\tilde A\,(VS^{-1})^{-1}$.
 
+The result is a `DMDResult` (`hosejax.koopman.results`): a pytree with PyDMD's names (`eigs`, `modes`,
+`amplitudes`, `frequency`), the continuous-time rates $\omega_j = \log\lambda_j/\Delta t$,
+`frequency` $= \mathrm{Im}\,\omega_j/2\pi$ and `growth_rate` $= \mathrm{Re}\,\omega_j$ for the kernels'
+optional `dt` (default 1: per sample), and still readable by the keys of the dict it used to be
+(`result["eigenvalues"]`, `result["mode_norms"]`, `dict(result)`).
+
 Conventions of the result (the same for the three methods):
 - `modes[:, j]` has unit 2-norm; `amplitudes[j]` carries the scale, so $x_k \approx
   \sum_j$ `amplitudes[j] * eigenvalues[j]**k * modes[:, j]` (`reconstruct`). For companion the modes are
@@ -86,9 +92,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from hosejax.koopman.rank import energy_rank, numerical_rank, optimal_hard_threshold_rank
+from hosejax.koopman.results import DMDResult
 
 __all__ = [
     "METHODS",
+    "DMDResult",
     "DMDSettings",
     "dmd",
     "dmd_batch",
@@ -313,7 +321,7 @@ def _order(norms, lam, valid):
     return jnp.argsort(2.0 * -coarse + (lam.imag <= 0), stable=True)
 
 
-def _dmd(snapshots, settings: DMDSettings) -> dict:
+def _dmd(snapshots, settings: DMDSettings, dt=1.0) -> DMDResult:
     S = jnp.asarray(snapshots)
     if S.ndim != 2:
         raise ValueError(
@@ -340,29 +348,33 @@ def _dmd(snapshots, settings: DMDSettings) -> dict:
         return jnp.where(valid, x[order], _CNAN)
 
     s = raw["s"]
-    return {
-        "eigenvalues": _pad(col(raw["eigenvalues"]), q, _CNAN),
-        "modes": _pad(jnp.where(valid[None, :], modes, _CNAN), q, _CNAN),
-        "amplitudes": _pad(col(raw["amplitudes"]), q, _CNAN),
-        "mode_norms": _pad(jnp.where(valid, raw["mode_norms"][order], jnp.nan), q, jnp.nan),
-        "rank": raw["rank"],
-        "numerical_rank": raw["numerical_rank"],
-        "cond": _cond(s, q),
-        "singular_values": _pad(s, q, jnp.nan),
-    }
+    return DMDResult.from_eigs(
+        dt,
+        eigs=_pad(col(raw["eigenvalues"]), q, _CNAN),
+        modes=_pad(jnp.where(valid[None, :], modes, _CNAN), q, _CNAN),
+        amplitudes=_pad(col(raw["amplitudes"]), q, _CNAN),
+        mode_norm=_pad(jnp.where(valid, raw["mode_norms"][order], jnp.nan), q, jnp.nan),
+        rank=raw["rank"],
+        numerical_rank=raw["numerical_rank"],
+        cond=_cond(s, q),
+        singular_values=_pad(s, q, jnp.nan),
+    )
 
 
 @functools.partial(jax.jit, static_argnames=("settings",))
-def dmd(snapshots, settings: DMDSettings = DMDSettings()) -> dict:  # noqa: B008 (frozen, hashable)
-    r"""DMD of one trial (jitted; `settings` is static).
+def dmd(snapshots, settings: DMDSettings = DMDSettings(), dt=1.0) -> DMDResult:  # noqa: B008 (frozen, hashable)
+    r"""DMD of one trial (jitted; `settings` is static, `dt` is traced: a new `dt` does not recompile).
 
-    `snapshots`: (n, m) real, columns $x_0, \dots, x_{m-1}$ in time order, $m \ge 2$. Returns arrays of
-    the fixed length $r_{\max} = m-1$, NaN beyond `rank`, sorted by descending `mode_norms`:
+    `snapshots`: (n, m) real, columns $x_0, \dots, x_{m-1}$ in time order, $m \ge 2$, taken `dt`
+    apart (seconds; default 1, i.e. rates per sample: the snapshots alone do not say it). Returns a
+    `DMDResult` (a pytree; see its docstring for the maths of the rates) of arrays of the fixed length
+    $r_{\max} = m-1$, NaN beyond `rank`, sorted by descending `mode_norm`; the old dict keys still
+    read it (`result["eigenvalues"]` is `result.eigs`, `result["mode_norms"]` is `result.mode_norm`):
 
-    - `eigenvalues` (r_max,) complex128: $\lambda_j$ (Ritz values for companion);
+    - `eigs` (`"eigenvalues"`) (r_max,) complex128: $\lambda_j$ (Ritz values for companion);
     - `modes` (n, r_max) complex128: unit-norm modes;
     - `amplitudes` (r_max,) complex128: $x_k \approx \sum_j$ amplitudes_j $\lambda_j^k$ modes_j;
-    - `mode_norms` (r_max,) float64: |amplitudes| ($\lVert v_j\rVert$ for companion,
+    - `mode_norm` (`"mode_norms"`) (r_max,) float64: |amplitudes| ($\lVert v_j\rVert$ for companion,
       $|b_j|\lVert\phi_j\rVert$ for svd/exact);
     - `rank` () int32: the number of eigenvalues (m-1 for companion; for svd/exact the truncation rank,
       capped by the numerical rank);
@@ -371,14 +383,19 @@ def dmd(snapshots, settings: DMDSettings = DMDSettings()) -> dict:  # noqa: B008
     - `cond` () float64: the 2-norm condition number $s_1/s_{m-1}$ of $X = \mathcal K =$
       snapshots[:, :-1] as a basis of its $m-1$ columns (inf when they are linearly dependent, in
       particular when n < m-1); the normal equations (5.22) have condition number cond**2;
-    - `singular_values` (r_max,) float64: those of $X$, descending (NaN beyond min(n, m-1)).
+    - `singular_values` (r_max,) float64: those of $X$, descending (NaN beyond min(n, m-1));
+    - `dt` () float64, `omega` (r_max,) complex128 $= \log\lambda_j/\Delta t$, `frequency`
+      (r_max,) float64 $= \arg\lambda_j/(2\pi\Delta t)$ Hz, `growth_rate` (r_max,) float64
+      $= \log|\lambda_j|/\Delta t$ 1/s.
     """
-    return _dmd(snapshots, settings)
+    return _dmd(snapshots, settings, dt)
 
 
 @functools.partial(jax.jit, static_argnames=("settings",))
-def dmd_batch(snapshots, settings: DMDSettings = DMDSettings()) -> dict:  # noqa: B008
-    """`dmd` over a batch of trials: (trials, n, m) -> the same keys with a leading trials axis.
+def dmd_batch(snapshots, settings: DMDSettings = DMDSettings(), dt=1.0) -> DMDResult:  # noqa: B008
+    """`dmd` over a batch of trials: (trials, n, m) -> a `DMDResult` with a leading trials axis.
+
+    `dt`: one sampling interval for all trials, or one per trial (shape (trials,)); default 1.
 
     `jax.jit(jax.vmap(dmd))` with `settings` static: one compile per (shape, settings). Runs on one
     device (on the CPU, jaxlib's batched LAPACK calls spread the trials over the intra-op threads);
@@ -387,7 +404,8 @@ def dmd_batch(snapshots, settings: DMDSettings = DMDSettings()) -> dict:  # noqa
     """
     if jnp.ndim(snapshots) != 3:
         raise ValueError(f"snapshots must be (trials, n, m), got {jnp.shape(snapshots)}")
-    return jax.vmap(lambda s: _dmd(s, settings))(snapshots)
+    dt = jnp.broadcast_to(jnp.asarray(dt, jnp.float64), jnp.shape(snapshots)[:1])
+    return jax.vmap(lambda s, d: _dmd(s, settings, d))(snapshots, dt)
 
 
 @functools.lru_cache(maxsize=32)
@@ -400,9 +418,9 @@ def _sharded_kernel(settings: DMDSettings, devices: tuple):
     # per device a sequential loop (lax.map), not vmap: batched LAPACK calls on several devices at
     # once deadlock jaxlib 0.10's CPU thread pool (see _after); unbatched ones run inline
     per_device = jax.shard_map(
-        lambda x: jax.lax.map(lambda s: _dmd(s, settings), x),
+        lambda x, dt: jax.lax.map(lambda sd: _dmd(sd[0], settings, sd[1]), (x, dt)),
         mesh=mesh,
-        in_specs=PartitionSpec("batch"),
+        in_specs=(PartitionSpec("batch"), PartitionSpec("batch")),
         out_specs=PartitionSpec("batch"),
         check_vma=False,
     )
@@ -410,23 +428,27 @@ def _sharded_kernel(settings: DMDSettings, devices: tuple):
     return jax.jit(per_device, in_shardings=batch, out_shardings=batch), batch
 
 
-def dmd_sharded(snapshots, settings: DMDSettings = DMDSettings(), devices=None) -> dict:  # noqa: B008
+def dmd_sharded(
+    snapshots, settings: DMDSettings = DMDSettings(), devices=None, dt=1.0
+) -> DMDResult:  # noqa: B008
     """`dmd_batch` with the trials split over `devices` (default: all local devices) by `shard_map`.
 
     On the CPU a vmapped batch runs on one core; hosejax asks JAX for one CPU device per core
     (`hosejax.devices`). The batch is padded to a multiple of the device count with copies of its last
-    trial (dropped from the result). Same results as `dmd_batch`.
+    trial (dropped from the result). Same results as `dmd_batch` (`dt` as there).
     """
     devices = tuple(jax.local_devices() if devices is None else devices)
     x = np.asarray(snapshots)
     if x.ndim != 3:
         raise ValueError(f"snapshots must be (trials, n, m), got {x.shape}")
     trials = x.shape[0]
+    dt = np.broadcast_to(np.asarray(dt, np.float64), (trials,))
     size = -(-trials // len(devices)) * len(devices)
     if size != trials:
         x = np.concatenate([x, np.repeat(x[-1:], size - trials, axis=0)])
+        dt = np.concatenate([dt, np.repeat(dt[-1:], size - trials)])
     fn, sharding = _sharded_kernel(settings, devices)
-    out = fn(jax.device_put(x, sharding))
+    out = fn(jax.device_put(x, sharding), jax.device_put(dt, sharding))
     return out if size == trials else _first(out, trials)
 
 

@@ -67,16 +67,21 @@ def write_koopman(path: Path, a: dict, settings: DMDSettings, force: bool = Fals
     modes = a["modes"].reshape(ntrial, 3, npts, nmode)  # rows of (5.25): x block, y block, z block
     with h5files.atomic_h5(path) as f:
         h5files.provenance(f, "koopman")
-        h5files.dimension(f, "trial", np.arange(ntrial))
+        h5files.dimension(f, "trial", np.arange(ntrial), long_name="trial")
         h5files.dimension(
             f,
             "mode",
             np.arange(nmode),
-            long_name="mode, by descending mode norm (NaN-padded past the rank)",
+            long_name="Koopman mode",
+            comment="by descending mode norm (NaN-padded past the rank)",
         )
-        h5files.dimension(f, "coord", np.array([b"x", b"y", b"z"]))
+        h5files.dimension(f, "coord", np.array(["x", "y", "z"]), long_name="Cartesian component")
         h5files.dimension(
-            f, "point", a["points_kept"], long_name="material point index of the snapshot file"
+            f,
+            "point",
+            a["points_kept"],
+            long_name="material point",
+            comment="index of the point in the snapshot file",
         )
         h5files.variable(
             f, "eig_re", eig.real, ("trial", "mode"), "", "Koopman eigenvalue lambda, real part"
@@ -105,24 +110,52 @@ def write_koopman(path: Path, a: dict, settings: DMDSettings, force: bool = Fals
             a["units"],
             "Koopman mode, imaginary part",
         )
-        h5files.variable(f, "amplitude_re", a["amplitudes"].real, ("trial", "mode"))
-        h5files.variable(f, "amplitude_im", a["amplitudes"].imag, ("trial", "mode"))
+        h5files.variable(
+            f, "amplitude_re", a["amplitudes"].real, ("trial", "mode"), "", "amplitude b, real part"
+        )
+        h5files.variable(
+            f,
+            "amplitude_im",
+            a["amplitudes"].imag,
+            ("trial", "mode"),
+            "",
+            "amplitude b, imaginary part",
+        )
         h5files.variable(
             f,
             "mode_norm",
             a["mode_norms"],
             ("trial", "mode"),
             a["units"],
+            "mode norm",
             "norm of the mode's contribution |b_j| ||v_j|| (the thesis's ||v||)",
         )
         h5files.variable(
-            f, "omega", a["omega"], ("trial", "mode"), "rad/s", "frequency Im(log lambda)/dt (5.26)"
+            f,
+            "omega",
+            a["omega"],
+            ("trial", "mode"),
+            "rad/s",
+            "angular frequency",
+            "Im(log lambda)/dt (5.26)",
         )
         h5files.variable(
-            f, "frequency", a["hz"], ("trial", "mode"), "Hz", "frequency Im(log lambda)/(2 pi dt)"
+            f,
+            "frequency",
+            a["hz"],
+            ("trial", "mode"),
+            "Hz",
+            "frequency",
+            "Im(log lambda)/(2 pi dt)",
         )
         h5files.variable(
-            f, "growth_rate", a["growth"], ("trial", "mode"), "1/s", "Re(log lambda)/dt"
+            f,
+            "growth_rate",
+            a["growth"],
+            ("trial", "mode"),
+            "1/s",
+            "growth rate",
+            "Re(log lambda)/dt",
         )
         h5files.variable(
             f,
@@ -130,11 +163,12 @@ def write_koopman(path: Path, a: dict, settings: DMDSettings, force: bool = Fals
             a["mean_mode"].astype(np.int32),
             ("trial",),
             "",
+            "mean mode",
             "the mode with lambda closest to 1: the time-averaged mean shape",
         )
         h5files.variable(f, "rank", a["rank"].astype(np.int32), ("trial",), "", "modes kept")
         h5files.variable(
-            f, "cond", a["cond"], ("trial",), "", "condition number of the snapshot matrix"
+            f, "cond", a["cond"], ("trial",), "", "condition number", "of the snapshot matrix"
         )
         h5files.variable(
             f,
@@ -142,7 +176,8 @@ def write_koopman(path: Path, a: dict, settings: DMDSettings, force: bool = Fals
             np.moveaxis(a["xyz_mean"], -1, 1),
             ("trial", "coord", "point"),
             a["units"],
-            "time-averaged tube shape",
+            "mean tube shape",
+            "time-averaged",
         )
         f.attrs["method"] = settings.method
         f.attrs["truncation"] = _truncation_text(settings)

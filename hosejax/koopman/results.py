@@ -1,20 +1,25 @@
-r"""Reading a DMD result (`hosejax.koopman.dmd`): continuous-time rates of its eigenvalues (5.26), the
-mean mode (§5.5.2), the reconstruction $x_k \approx \sum_j b_j \lambda_j^k \phi_j$, and `warnings_for`,
-which says when a result is not to be trusted and what to do about it."""
+r"""A DMD result and how to read it: `DMDResult`, the typed result of `hosejax.koopman.dmd` (a pytree,
+readable by the old dict keys too), continuous-time rates of its eigenvalues (5.26), the mean mode
+(§5.5.2), the reconstruction $x_k \approx \sum_j b_j \lambda_j^k \phi_j$, and `warnings_for`, which says
+when a result is not to be trusted and what to do about it."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.koopman.dmd import DMDSettings, _powers
+if TYPE_CHECKING:
+    from hosejax.koopman.dmd import DMDSettings
 
 __all__ = [
+    "DMDResult",
     "KEPT_SPREAD_LIMIT",
     "frequencies",
     "mean_mode",
@@ -29,6 +34,132 @@ _EPS = float(np.finfo(np.float64).eps)
 COMPANION_COND_LIMIT = 1e-6
 #: `warnings_for` flags untruncated svd/exact DMD that keeps singular values below s_1 / this
 KEPT_SPREAD_LIMIT = 1e8
+
+
+#: the keys of the dict `dmd` returned before `DMDResult`, and the field each one reads
+LEGACY_KEYS = {
+    "eigenvalues": "eigs",
+    "modes": "modes",
+    "amplitudes": "amplitudes",
+    "mode_norms": "mode_norm",
+    "rank": "rank",
+    "numerical_rank": "numerical_rank",
+    "cond": "cond",
+    "singular_values": "singular_values",
+}
+
+
+@functools.partial(
+    jax.tree_util.register_dataclass,
+    data_fields=[
+        "eigs",
+        "modes",
+        "amplitudes",
+        "mode_norm",
+        "rank",
+        "numerical_rank",
+        "cond",
+        "singular_values",
+        "dt",
+        "frequency",
+        "omega",
+        "growth_rate",
+    ],
+    meta_fields=[],
+)
+@dataclasses.dataclass(frozen=True, eq=False, repr=False)
+class DMDResult(Mapping):
+    r"""The result of `dmd` (one trial) or `dmd_batch` / `dmd_sharded` (a leading trials axis on every
+    field). Field names follow PyDMD's `DMD` where it has one (`eigs`, `modes`, `amplitudes`,
+    `frequency`; see the note on `growth_rate`).
+
+    The per-mode fields have the fixed length $r_{\max} = m-1$ along the mode axis (so that trials of
+    one shape vmap together), NaN beyond `rank`, modes sorted by descending `mode_norm`:
+
+    - `eigs` (r_max,) complex128: the discrete-time eigenvalues $\lambda_j$ (Ritz values for
+      companion), so that $x_k \approx \sum_j b_j \lambda_j^k \phi_j$;
+    - `modes` (n, r_max) complex128: the unit-norm modes $\phi_j$ (columns);
+    - `amplitudes` (r_max,) complex128: $b_j$, the scale of mode $j$ in $x_0$;
+    - `mode_norm` (r_max,) float64: $|b_j|$ ($\lVert v_j\rVert$ for companion);
+    - `rank` () int32: the number of eigenvalues kept;
+    - `numerical_rank` () int32: the singular values of $X$ above $s_1 \max(n, m-1)\varepsilon$;
+    - `cond` () float64: $s_1/s_{m-1}$ of $X$ (inf for linearly dependent columns);
+    - `singular_values` (r_max,) float64: those of $X$, descending;
+    - `dt` () float64: the sampling interval $\Delta t$ the rates below use (s). The kernels do not
+      know it from the snapshots: it is their optional `dt` argument, **default 1** (then the rates
+      are per sample: rad/sample, cycles/sample); a `dt` that is not > 0 gives NaN rates;
+    - `omega` (r_max,) complex128: the continuous-time eigenvalues
+      $\omega_j = \log\lambda_j / \Delta t$ (principal branch), so $\lambda_j = e^{\omega_j\Delta t}$
+      and $x(t) \approx \sum_j b_j e^{\omega_j t}\phi_j$; $\mathrm{Im}\,\omega_j = \arg\lambda_j/\Delta t$
+      is the angular frequency (5.26) in rad/s, in $(-\pi/\Delta t, \pi/\Delta t]$;
+    - `frequency` (r_max,) float64: $\mathrm{Im}\,\omega_j/(2\pi) = \arg\lambda_j/(2\pi\Delta t)$
+      in Hz, signed (PyDMD's `frequency`); the Nyquist frequency is $1/(2\Delta t)$;
+    - `growth_rate` (r_max,) float64: $\mathrm{Re}\,\omega_j = \log|\lambda_j|/\Delta t$ in 1/s
+      (> 0 grows, < 0 decays). PyDMD's `growth_rate` is $\mathrm{Re}\,\lambda_j/\Delta t$, which is
+      not a rate; this one is the exponent of $e^{\omega t}$.
+
+    `frequencies(result.eigs, dt)` gives the real rates (`omega` there is $\mathrm{Im}\,\omega$).
+
+    A `DMDResult` is a pytree (`jax.jit`, `jax.vmap`, `jax.tree.map` work on it; its leaves are the
+    fields above). It is also a read-only `Mapping` with the keys of the dict earlier versions returned,
+    `LEGACY_KEYS` (`eigenvalues`, `modes`, `amplitudes`, `mode_norms`, `rank`, `numerical_rank`,
+    `cond`, `singular_values`): `result["eigenvalues"]` is `result.eigs`, and `dict(result)`,
+    `result.keys()` and `result.items()` give that old dict.
+    """
+
+    eigs: jax.Array
+    modes: jax.Array
+    amplitudes: jax.Array
+    mode_norm: jax.Array
+    rank: jax.Array
+    numerical_rank: jax.Array
+    cond: jax.Array
+    singular_values: jax.Array
+    dt: jax.Array
+    frequency: jax.Array
+    omega: jax.Array
+    growth_rate: jax.Array
+
+    def __getitem__(self, key: str):
+        try:
+            return getattr(self, LEGACY_KEYS[key])
+        except (KeyError, TypeError):
+            raise KeyError(key) from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(LEGACY_KEYS)
+
+    def __len__(self) -> int:
+        return len(LEGACY_KEYS)
+
+    # identity, not Mapping's element-wise dict comparison (ambiguous for arrays)
+    __eq__ = object.__eq__
+    __hash__ = object.__hash__
+
+    def __repr__(self) -> str:
+        def show(v):
+            shape = getattr(v, "shape", ())
+            dtype = getattr(v, "dtype", type(v).__name__)
+            return f"{dtype}{list(shape)}"
+
+        fields = ", ".join(
+            f"{f.name}={show(getattr(self, f.name))}" for f in dataclasses.fields(self)
+        )
+        return f"DMDResult({fields})"
+
+    @classmethod
+    def from_eigs(cls, dt, **fields) -> DMDResult:
+        """Build from the legacy fields and `dt`: the rates follow from `eigs` (traceable)."""
+        dt = jnp.asarray(dt, jnp.float64)
+        dt = jnp.where(dt > 0, dt, jnp.nan)
+        omega = jnp.log(fields["eigs"].astype(jnp.complex128)) / dt
+        return cls(
+            **fields,
+            dt=dt,
+            frequency=omega.imag / (2 * jnp.pi),
+            omega=omega,
+            growth_rate=omega.real,
+        )
 
 
 def frequencies(eigenvalues, dt) -> dict:
@@ -69,6 +200,8 @@ def _mean_mode(lam):
 
 @functools.partial(jax.jit, static_argnames=("m",))
 def _reconstruct(eigenvalues, modes, amplitudes, m: int):
+    from hosejax.koopman.dmd import _powers
+
     valid = ~jnp.isnan(eigenvalues)
     lam = jnp.where(valid, eigenvalues, 0.0)
     amp = jnp.where(valid, amplitudes, 0.0)
@@ -76,7 +209,7 @@ def _reconstruct(eigenvalues, modes, amplitudes, m: int):
     return phi @ (amp[:, None] * _powers(lam, m))
 
 
-def reconstruct(result: dict, m: int):
+def reconstruct(result: DMDResult | Mapping, m: int):
     r"""$x_k = \sum_j b_j \phi_j \lambda_j^k$, $k = 0..m-1$: (n, m) complex, or (trials, n, m) for a batch.
 
     Uses `amplitudes` and unit `modes` of a `dmd`/`dmd_batch` result (any method), skipping NaN padding.
@@ -89,7 +222,7 @@ def reconstruct(result: dict, m: int):
 
 
 def warnings_for(
-    result: dict,
+    result: DMDResult | Mapping,
     dt: float,
     settings: DMDSettings | None = None,
     *,

@@ -119,22 +119,37 @@ def trajectory_variables(
     """The variables of a trajectory ensemble (`state_dims`: the dof dimension of a many-dof model;
     `singular`: what status 2 means for the model)."""
     return (
-        Variable("traj_x", ("time", *state_dims), F8, x_long_name),
-        Variable("traj_xdot", ("time", *state_dims), F8, "dx/dtau; NaN after the solve stopped"),
+        Variable("traj_x", ("time", *state_dims), F8, "displacement", comment=x_long_name),
+        Variable(
+            "traj_xdot",
+            ("time", *state_dims),
+            F8,
+            "velocity dx/dtau",
+            comment="NaN after the solve stopped",
+        ),
         Variable(
             "traj_status",
             (),
             I1,
-            f"0 ok, 1 diverged (|x| > bound), 2 singular ({singular}), 3 step limit, 4 failed",
+            "trajectory status",
             flags=TRAJECTORY_FLAGS,
+            comment=f"0 ok, 1 diverged (|x| > bound), 2 singular ({singular}), 3 step limit, "
+            "4 failed",
         ),
         Variable(
             "traj_settled_branch",
             (),
             I1,
-            "branch of the equilibrium the trajectory settled on by t1, -1 if none",
+            "settled branch",
+            comment="branch of the equilibrium the trajectory settled on by t1, -1 if none",
         ),
-        Variable("traj_t_end", (), F8, "time at which the solve stopped (t1 if it did not)"),
+        Variable(
+            "traj_t_end",
+            (),
+            F8,
+            "end time",
+            comment="time at which the solve stopped (t1 if it did not)",
+        ),
     )
 
 
@@ -216,6 +231,7 @@ def fold_variables(model, cfg) -> tuple[Variable, ...]:
             v,
             name=v.name.format(axis=axis),
             long_name=v.long_name.format(axis=axis),
+            comment=v.comment.format(axis=axis),
             units=v.units.format(unit=unit),
         )
         for v in model.variables["folds"]

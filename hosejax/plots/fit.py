@@ -1,24 +1,24 @@
-"""Figures of a `hosejax fit` output: the loss history, and for data fits the data against the model."""
+"""Figures of a `hosejax fit` output: the loss history, and for data fits the data against the model.
+`figures(record, source)` returns them as `{name: Figure}`."""
 
 from __future__ import annotations
 
 import csv
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from hosejax import drawing as common
 
-from hosejax.drawing import save  # noqa: E402
-
-__all__ = ["figures"]
+__all__ = ["figures", "loss", "data"]
 
 
-def _loss(record: dict, stem: str, outdir: Path) -> Path:
+def loss(record: dict, ax=None):
+    """The loss against the iteration."""
+    own = ax is None
     history = np.asarray(record["loss_history"], float)
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = common.new_figure(ax, figsize=(6, 4))
     steps = np.arange(len(history))
     positive = history > 0
     ax.semilogy(steps[positive], history[positive], "-", lw=1.5)
@@ -27,8 +27,7 @@ def _loss(record: dict, stem: str, outdir: Path) -> Path:
     values = ", ".join(f"{k} = {v:.6g}" for k, v in record["fitted"].items())
     ax.set_title(f"{record['name']}: {record['status']} ({values})", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
-    path = outdir / f"{stem}_loss.png"
-    return save(fig, path, dpi=120)
+    return common.finish(fig, own)
 
 
 def _measured(record: dict, source: Path):
@@ -60,14 +59,16 @@ def _one_dof(record: dict) -> bool:
     return model is not None and model.offers("equilibria") and model.residual(record).dof == 1
 
 
-def _data(record: dict, source: Path, stem: str, outdir: Path) -> Path:
+def data(record: dict, source: Path):
+    """The data against the fitted model, and measured against fitted (a data fit; `source` is the
+    record's file, whose folder a relative data path is read from)."""
     header, values = _measured(record, source)
-    data = record["data"]
-    fitted = np.asarray(data["fitted_positions"], float)
+    block = record["data"]
+    fitted = np.asarray(block["fitted_positions"], float)
     positions = [h for h in header if h == "x" or (h.startswith("x") and h[1:].isdigit())]
     measured = values[:, [header.index(c) for c in positions]]
     sigma = values[:, header.index("sigma")] if "sigma" in header else None
-    columns = data["columns"]
+    columns = block["columns"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     ax = axes[0]
     if len(columns) >= 1:
@@ -106,17 +107,19 @@ def _data(record: dict, source: Path, stem: str, outdir: Path) -> Path:
         f"{k} = {v:.6g} ± {unc[k]:.2g}" if k in unc else f"{k} = {v:.6g}"
         for k, v in record["fitted"].items()
     )
-    ax.set_title(f"{text}; rms residual {data['rms_residual']:.2e}", fontsize=9)
-    path = outdir / f"{stem}_data.png"
-    return save(fig, path, dpi=120)
+    ax.set_title(f"{text}; rms residual {block['rms_residual']:.2e}", fontsize=9)
+    return common.finish(fig)
 
 
-def figures(record: dict, source: Path, outdir: Path) -> list[Path]:
-    """Draw the figures of the fit record read from `source`; return their paths."""
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
+def figures(record: dict, source: Path) -> dict:
+    """The figures of the fit record read from `source`, `{name: Figure}`: STEM_loss and, for a data
+    fit, STEM_data."""
     stem = Path(source).stem
-    paths = [_loss(record, stem, outdir)]
+    out = {f"{stem}_loss": loss(record)}
     if record.get("data"):
-        paths.append(_data(record, Path(source), stem, outdir))
-    return paths
+        try:
+            out[f"{stem}_data"] = data(record, Path(source))
+        except BaseException:
+            plt.close(out[f"{stem}_loss"])
+            raise
+    return out

@@ -1,12 +1,15 @@
 """Figures of a Koopman analysis (koopman.h5): thesis Figs 5.9-5.11, one set per trial.
 
 - Fig 5.9: the eigenvalues in the complex plane with the unit circle; the mean mode (lambda closest to 1)
-  in pink, the four leading oscillating modes (by mode norm, a conjugate pair counted once) in blue, red,
-  green and black, the rest grey.
-- Fig 5.10: those four modes as tube shapes in 3-D: Re(b_j v_j) (twice that for a conjugate pair), the
-  mode's contribution at the first frame, x and y components against the height z of the mean shape.
+  in reddish purple, the four leading modes (by mode norm, a conjugate pair counted once; `marked_modes`)
+  in blue, vermillion, bluish green and black (Okabe-Ito), the rest grey.
+- Fig 5.10: those marked modes, and only those, as tube shapes in 3-D: Re(b_j v_j) (twice that for a
+  conjugate pair), the mode's contribution at the first frame, x and y components against the height z
+  of the mean shape.
 - Fig 5.11: frequency against mode norm, in Hz (bottom axis) and rad/s (top axis), with the Nyquist
   frequency 1/(2 dt) marked (the thesis's "1-2 Hz" can only be rad/s; see the docs: errata).
+
+`figures(path)` returns them as `{name: Figure}`; `eigenvalues`, `modes` and `spectrum` draw one trial's.
 """
 
 from __future__ import annotations
@@ -14,13 +17,17 @@ from __future__ import annotations
 from pathlib import Path
 
 import h5py
-import matplotlib.pyplot as plt
 import numpy as np
 
 from hosejax import drawing as common
 
-LEADING_COLORS = ("tab:blue", "tab:red", "tab:green", "black")
-MEAN_COLOR = "hotpink"
+LEADING_COLORS = (
+    common.OKABE_ITO["blue"],
+    common.OKABE_ITO["vermillion"],
+    common.OKABE_ITO["bluish_green"],
+    common.OKABE_ITO["black"],
+)
+MEAN_COLOR = common.OKABE_ITO["reddish_purple"]
 
 
 def is_koopman(path: Path) -> bool:
@@ -46,58 +53,66 @@ def leading_modes(eig: np.ndarray, norms: np.ndarray, mean: int, k: int = 4) -> 
     return chosen
 
 
-def figures(path: Path, outdir: Path) -> list[Path]:
-    path, outdir = Path(path), Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    written = []
+def marked_modes(eig, norms, hz, mean: int, k: int = 4) -> list[int]:
+    """The leading modes the spectrum (Fig 5.11) can mark, with a finite frequency and norm; the
+    eigenvalue and mode figures draw exactly these."""
+    return [
+        j
+        for j in leading_modes(eig, norms, mean, k)
+        if np.isfinite(hz[j]) and np.isfinite(norms[j])
+    ]
+
+
+def read(path: Path) -> dict:
+    """The arrays the figures draw, one row per trial."""
     with h5py.File(path, "r") as f:
         eig = f["eig_re"][...] + 1j * f["eig_im"][...]
-        norms = f["mode_norm"][...]
-        hz = f["frequency"][...]
         # each mode's contribution at k = 0, Re(b_j v_j): the modes are unit vectors, b their amplitudes
         amp = f["amplitude_re"][...] + 1j * f["amplitude_im"][...]
-        mode = np.real((f["mode_re"][...] + 1j * f["mode_im"][...]) * amp[:, None, None, :])
-        mean_shape = f["mean_shape"][...]  # (trial, coord, point)
-        mean = f["mean_mode"][...]
-        dt = float(f.attrs["dt"])
-        units = str(f.attrs.get("units", "px"))
-        method = str(f.attrs.get("method", ""))
-    ntrial = eig.shape[0]
-    for t in range(min(ntrial, 16)):
-        suffix = f"_trial{t}" if ntrial > 1 else ""
-        lead = leading_modes(eig[t], norms[t], int(mean[t]))
-        written.append(
-            _eigenvalues(
-                eig[t], lead, int(mean[t]), method, outdir / f"{path.stem}_eigenvalues{suffix}.png"
-            )
+        return dict(
+            eig=eig,
+            norms=f["mode_norm"][...],
+            hz=f["frequency"][...],
+            mode=np.real((f["mode_re"][...] + 1j * f["mode_im"][...]) * amp[:, None, None, :]),
+            mean_shape=f["mean_shape"][...],  # (trial, coord, point)
+            mean=f["mean_mode"][...],
+            dt=float(f.attrs["dt"]),
+            units=str(f.attrs.get("units", "px")),
+            method=str(f.attrs.get("method", "")),
         )
-        written.append(
-            _modes(
-                mode[t],
-                mean_shape[t],
-                lead,
-                eig[t],
-                hz[t],
-                units,
-                outdir / f"{path.stem}_modes{suffix}.png",
-            )
-        )
-        written.append(
-            _spectrum(
-                hz[t],
-                norms[t],
-                lead,
-                int(mean[t]),
-                dt,
-                units,
-                outdir / f"{path.stem}_spectrum{suffix}.png",
-            )
-        )
-    return written
 
 
-def _eigenvalues(eig, lead, mean, method, target):
-    fig, ax = plt.subplots(figsize=(5.6, 5.6))
+def figures(path: Path, max_trials: int = 16) -> dict:
+    """`{name: Figure}`: the eigenvalues, modes and spectrum of each trial (the first `max_trials`),
+    named STEM_eigenvalues[_trialT], STEM_modes[...], STEM_spectrum[...]."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    d = read(path)
+    ntrial = d["eig"].shape[0]
+    out: dict = {}
+    try:
+        for t in range(min(ntrial, max_trials)):
+            suffix = f"_trial{t}" if ntrial > 1 else ""
+            eig, norms, hz, mean = d["eig"][t], d["norms"][t], d["hz"][t], int(d["mean"][t])
+            lead = marked_modes(eig, norms, hz, mean)
+            out[f"{path.stem}_eigenvalues{suffix}"] = eigenvalues(eig, lead, mean, d["method"])
+            out[f"{path.stem}_modes{suffix}"] = modes(
+                d["mode"][t], d["mean_shape"][t], lead, eig, hz, d["units"]
+            )
+            out[f"{path.stem}_spectrum{suffix}"] = spectrum(
+                hz, norms, lead, mean, d["dt"], d["units"]
+            )
+    except BaseException:
+        for fig in out.values():
+            plt.close(fig)
+        raise
+    return out
+
+
+def eigenvalues(eig, lead, mean, method, ax=None):
+    own = ax is None
+    fig, ax = common.new_figure(ax, figsize=(5.6, 5.6))
     theta = np.linspace(0, 2 * np.pi, 400)
     ax.plot(np.cos(theta), np.sin(theta), color="0.6", lw=1.0, label="unit circle")
     ok = np.isfinite(eig)
@@ -119,12 +134,12 @@ def _eigenvalues(eig, lead, mean, method, target):
     ax.set_ylabel("Im λ")
     ax.set_title(f"Koopman eigenvalues ({method}), Fig 5.9", fontsize=10)
     ax.legend(fontsize=7, loc="lower left")
-    return common.save(fig, target)
+    return common.finish(fig, own)
 
 
-def _modes(mode, mean_shape, lead, eig, hz, units, target):
-    fig = plt.figure(figsize=(7, 6.4))
-    ax = fig.add_subplot(projection="3d")
+def modes(mode, mean_shape, lead, eig, hz, units, ax=None):
+    own = ax is None
+    fig, ax = common.new_figure_3d(ax, figsize=(7, 6.4))
     z = mean_shape[2]
     for c, j in zip(LEADING_COLORS, lead, strict=False):
         pair = 2.0 if abs(eig[j].imag) > 1e-12 else 1.0  # a conjugate pair contributes 2 Re(b v)
@@ -143,11 +158,12 @@ def _modes(mode, mean_shape, lead, eig, hz, units, target):
     ax.set_zlabel(f"z below the top [{units}]")
     ax.set_title("leading Koopman modes as tube shapes, Fig 5.10", fontsize=10)
     ax.legend(fontsize=7, loc="upper left")
-    return common.save(fig, target)
+    return common.finish(fig, own)
 
 
-def _spectrum(hz, norms, lead, mean, dt, units, target):
-    fig, ax = plt.subplots(figsize=(7, 4.6))
+def spectrum(hz, norms, lead, mean, dt, units, ax=None):
+    own = ax is None
+    fig, ax = common.new_figure(ax, figsize=(7, 4.6))
     ok = np.isfinite(hz) & np.isfinite(norms)
     f = np.abs(hz)
     ax.vlines(f[ok], 0, norms[ok], color="0.7", lw=1)
@@ -156,7 +172,7 @@ def _spectrum(hz, norms, lead, mean, dt, units, target):
     for c, j in zip(LEADING_COLORS, lead, strict=False):
         ax.plot(f[j], norms[j], "o", ms=8, color=c, label=f"mode {j}")
     nyquist = 0.5 / dt
-    ax.axvline(nyquist, color="tab:orange", ls=":", label=f"Nyquist {nyquist:g} Hz")
+    ax.axvline(nyquist, color=common.OKABE_ITO["orange"], ls=":", label=f"Nyquist {nyquist:g} Hz")
     ax.set_xlabel("frequency |Im log λ| / (2π Δt) [Hz]")
     ax.set_ylabel(f"mode norm [{units}]")
     ax.set_yscale("log")
@@ -165,4 +181,4 @@ def _spectrum(hz, norms, lead, mean, dt, units, target):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     ax.set_title("frequency and magnitude of the Koopman modes, Fig 5.11", fontsize=10, pad=28)
-    return common.save(fig, target)
+    return common.finish(fig, own)

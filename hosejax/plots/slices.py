@@ -1,15 +1,15 @@
 """Three or more swept axes: 2-D slices over the first two axes, at a few values of the third and fourth
-(the others at their middle value): the number of stable equilibria and the largest stable one."""
+(the others at their middle value): the number of stable equilibria and the largest stable one.
+`slices` returns the figures by name suffix ("stable", "largest_stable"; or "real")."""
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import ListedColormap
 
 from hosejax import drawing as common
+from hosejax.spec import PlotSpec
 
 #: a discrete map for counts 0-4
 COUNTS = ListedColormap(["#f7f7f7", "#c6dbef", "#6baed6", "#2171b5", "#08306b"])
@@ -19,7 +19,10 @@ def _picks(n: int, k: int = 3) -> list[int]:
     return sorted(set(np.linspace(0, n - 1, min(k, n)).round().astype(int).tolist()))
 
 
-def slices(result, outdir: Path, name: str, spec) -> list[Path]:
+def slices(result, spec=None, name: str | None = None) -> dict:
+    """`{tag: Figure}`, one grid of 2-D slices per quantity (the CLI writes NAME_TAG.png)."""
+    spec = spec or PlotSpec()
+    name = name or str(result.attrs.get("name", result.path.stem))
     axes = result.axes
     values = [result.axis(a) for a in axes]
     x, xlabel = common.equilibria(result)
@@ -47,7 +50,7 @@ def slices(result, outdir: Path, name: str, spec) -> list[Path]:
         quantities = [
             ("real", np.isfinite(x).sum(axis=-1), "number of real equilibria", COUNTS, (-0.5, 4.5))
         ]
-    written = []
+    figures = {}
     fixed_rest = ", ".join(f"{axes[i]}={values[i][j]:g}" for i, j in rest.items())
     for tag, q, label, cmap, lim in quantities:
         fig, axs = plt.subplots(
@@ -81,6 +84,5 @@ def slices(result, outdir: Path, name: str, spec) -> list[Path]:
             + (f" ({fixed_rest})" if fixed_rest else ""),
             fontsize=9,
         )
-        path = outdir / f"{name}_{tag}.png"
-        written.append(common.save(fig, path, dpi=110, tight=False))
-    return written
+        figures[tag] = common.finish(fig, tight=False)  # the colorbar spans the grid
+    return figures

@@ -1,16 +1,15 @@
 """Two swept axes: equilibrium surfaces (Figs 3.6, 3.7), stability surfaces with the plane Re r = 0
-(Figs 3.8, 3.9), and a map of the number of real equilibria with the saddle-node curves."""
+(Figs 3.8, 3.9), and a map of the number of real equilibria with the saddle-node curves. Each function
+returns its `Figure`; `ax`, if given, is the panel to draw on (a 3-D one for the surfaces)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import ListedColormap
 from matplotlib.lines import Line2D
 
 from hosejax import drawing as common
+from hosejax.spec import PlotSpec
 
 
 def _grid(result):
@@ -27,12 +26,13 @@ def _finish_3d(ax, result, a0, a1, zlabel):
     ax.view_init(elev=24, azim=-128)
 
 
-def equilibrium_surface(result, path: Path, spec) -> Path:
+def equilibrium_surface(result, spec=None, ax=None):
+    spec = spec or PlotSpec()
+    own = ax is None
     a0, a1, X, Y = _grid(result)
     x, xlabel = common.equilibria(result)
     branches = common.selected_branches(spec, x.shape[-1])
-    fig = plt.figure(figsize=(8, 6.4))
-    ax = fig.add_subplot(projection="3d")
+    fig, ax = common.new_figure_3d(ax)
     handles = []
     for b in branches:
         Zb = x[..., b]
@@ -56,15 +56,16 @@ def equilibrium_surface(result, path: Path, spec) -> Path:
         f"{common.title(result, spec, 'equilibrium surfaces')}\n{common.fixed_text(result)}",
         fontsize=9,
     )
-    return common.save(fig, path)
+    return common.finish(fig, own)
 
 
-def stability_surface(result, path: Path, spec) -> Path:
+def stability_surface(result, spec=None, ax=None):
+    spec = spec or PlotSpec()
+    own = ax is None
     a0, a1, X, Y = _grid(result)
     eig = common.read(result, "eig_re")
     branches = common.selected_branches(spec, eig.shape[-2])
-    fig = plt.figure(figsize=(8, 6.4))
-    ax = fig.add_subplot(projection="3d")
+    fig, ax = common.new_figure_3d(ax)
     handles = []
     values = []
     for b in branches:
@@ -108,10 +109,12 @@ def stability_surface(result, path: Path, spec) -> Path:
         "a branch is stable where all its surfaces lie below the gridded plane Re r = 0",
         fontsize=9,
     )
-    return common.save(fig, path)
+    return common.finish(fig, own)
 
 
-def fold_map(result, path: Path, spec) -> Path:
+def fold_map(result, spec=None, ax=None):
+    spec = spec or PlotSpec()
+    own = ax is None
     a0, a1, X, Y = _grid(result)
     x, _ = common.equilibria(result)
     n_real = np.isfinite(x[..., 1:]).sum(axis=-1)
@@ -119,7 +122,7 @@ def fold_map(result, path: Path, spec) -> Path:
     other = a1 if fold_axis == a0 else a0
     folds = common.read(result, f"fold_{fold_axis}")  # (other, fold)
     ov = result.axis(other)
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = common.new_figure(ax, figsize=(7, 5))
     cmap = ListedColormap(["#f2f2f2", "#cfe2f3", "#fde9c9", "#d9ead3"])
     mesh = ax.pcolormesh(X, Y, n_real, shading="nearest", cmap=cmap, vmin=-0.5, vmax=3.5)
     cbar = fig.colorbar(mesh, ax=ax, ticks=[0, 1, 2, 3])
@@ -136,4 +139,4 @@ def fold_map(result, path: Path, spec) -> Path:
     ax.set_title(
         f"{common.title(result, spec, 'folds')}: saddle-node curves along {fold_axis}", fontsize=9
     )
-    return common.save(fig, path)
+    return common.finish(fig, own)

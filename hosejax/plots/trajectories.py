@@ -1,21 +1,22 @@
 """Trajectory ensembles (Fig 3.1): x(tau) for every initial condition, coloured by the equilibrium each
-settled on; diverged or singular trajectories dashed up to where they stopped, with a cross there."""
+settled on; diverged or singular trajectories dashed up to where they stopped, with a cross there.
+`trajectories` returns the `Figure` (drawn on `ax` if one is given)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.lines import Line2D
 
 from hosejax import drawing as common
+from hosejax.spec import PlotSpec
 
-STOPPED_COLOR = "tab:purple"
+STOPPED_COLOR = common.OKABE_ITO["vermillion"]
 STATUS_LABELS = {1: "diverged", 2: "singular (A + 1 + βZx = 0)", 3: "step limit", 4: "failed"}
 
 
-def trajectories(result, path: Path, spec) -> Path:
+def trajectories(result, spec=None, ax=None):
+    spec = spec or PlotSpec()
+    own = ax is None
     t = result.axis("time")
     x, ylabel = common.trajectories(result)  # (*axes, ic, time)
     status = common.read(result, "traj_status")
@@ -28,7 +29,7 @@ def trajectories(result, path: Path, spec) -> Path:
     x_eq = common.equilibria(result)[0][index] if "x_eq" in result.file else None
     stable = common.read(result, "stable")[index] if "stable" in result.file else None
 
-    fig, ax = plt.subplots(figsize=(8, 5.2))
+    fig, ax = common.new_figure(ax, figsize=(8, 5.2))
     for i in range(x.shape[0]):
         if status[i] == 0:
             c = common.color(int(settled[i])) if settled[i] >= 0 else "0.5"
@@ -81,4 +82,4 @@ def trajectories(result, path: Path, spec) -> Path:
         + (f", {where}" if where else ""),
         fontsize=9,
     )
-    return common.save(fig, path)
+    return common.finish(fig, own)

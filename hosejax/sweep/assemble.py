@@ -100,7 +100,7 @@ def _run_checked(
             writer = _open_result(cfg, out, lay, resume, force, described, log)
             complete = not writer.missing.size
             if complete and writer.status != "complete":
-                _finish_result(writer)
+                _finish_result(writer, cfg.compress)
             missing = ~writer.done
             writer.close()
             token = int.from_bytes(os.urandom(6), "little")
@@ -193,7 +193,7 @@ def _assemble(cfg, out, lay, t_start, dead, n, described) -> SweepSummary:
                 f"({who}their finished chunks are kept in {parts_dir(out)}); to finish it, "
                 f"{_resume_command(cfg, out, distributed=True)}"
             )
-        _finish_result(writer)
+        _finish_result(writer, cfg.compress)
     finally:
         writer.close()
     computed = sum(i["chunks"] for i in infos)

@@ -1,8 +1,8 @@
 """Sweep configs: YAML read with `yaml.safe_load`, validated completely before anything runs.
 
-The generic keys (name, model, params, grid, compute, folds, chunk, output, plot, trajectories) are read
-here; a model's own keys are read from the settings it declares (`hosejax.model.Model.settings`), so no
-model is named in this file. Every mistake raises `ConfigError` naming the file, the line, the key, what
+The generic keys (name, model, params, grid, compute, folds, chunk, output, plot, trajectories,
+storage) are read here; a model's own keys are read from the settings it declares
+(`hosejax.model.Model.settings`), so no model is named in this file. Every mistake raises `ConfigError` naming the file, the line, the key, what
 was expected and what was found, e.g.::
 
     configs/fig3_6.yaml:7: grid.xi.num: expected a whole number >= 1, got 0
@@ -68,6 +68,7 @@ GENERIC_KEYS = (
     "output",
     "plot",
     "trajectories",
+    "storage",
 )
 TRAJECTORY_KEYS = (
     "t0",
@@ -274,6 +275,18 @@ def _parse_plot(ctx: Reader, data: dict, model) -> PlotSpec:
     return PlotSpec(kind, branches, title)
 
 
+def _parse_storage(ctx: Reader, data: dict) -> bool:
+    """The `storage:` block: `{compress: true}` packs the result when it is complete
+    (`hosejax.sweep.pack`). How the values are stored, not what they are: not in the fingerprint."""
+    if "storage" not in data:
+        return False
+    block = ctx.mapping(("storage",), data["storage"] or {}, ("compress",))
+    compress = block.get("compress", False)
+    if not isinstance(compress, bool):
+        raise ctx.error(("storage", "compress"), f"expected true or false, {got(compress)}")
+    return compress
+
+
 def parse_config(text: str, source: str = "<config>", path: Path | None = None) -> SweepConfig:
     """Validate a config given as YAML text; raise `ConfigError` naming the first problem found."""
     ctx = Reader(source, text)
@@ -361,6 +374,7 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
     if path is not None and output.resolve() == Path(path).resolve():
         raise ctx.error(("output",), "the output would overwrite this config; name another file")
     plot = _parse_plot(ctx, data, model)
+    compress = _parse_storage(ctx, data)
     settings = read_settings(ctx, data, model.settings, compute, model.name)
     settings = model.check_config(ctx, data, settings, tuple(axes), fixed)
 
@@ -385,6 +399,7 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
         source=text,
         path=path,
         source_name=source,
+        compress=compress,
     )
     legacy = {k: None for m in MODELS.values() for k in m.legacy_semantic_keys}
     object.__setattr__(cfg, "model_semantic", {**legacy, **model.semantic(cfg)})

@@ -163,9 +163,18 @@ def _open_result(
     return writer
 
 
-def _finish_result(writer: ResultWriter) -> None:
-    """Mark the result complete, put a `--force` run's new result in place of the old one, and remove
-    the parts it was assembled from."""
+def _finish_result(writer: ResultWriter, compress: bool | None = None) -> None:
+    """Mark the result complete, put a `--force` run's new result in place of the old one, remove
+    the parts it was assembled from, and pack it (`hosejax.sweep.pack`: chunked, compressed) where
+    `compress` (the config's `storage: {compress: true}`; None: the config stored in the result)
+    asks for it. The caller holds the output's lock; the writer is closed when the result is packed."""
+    import sys
+
+    from hosejax import limits
+    from hosejax.sweep import pack
+
+    if compress is None:
+        compress = pack.compress_requested(writer.file)
     writer.finish()
     if writer.path != writer.target:
         writer.close()
@@ -173,6 +182,16 @@ def _finish_result(writer: ResultWriter) -> None:
     folder = parts_dir(writer.target)
     if folder.exists():
         shutil.rmtree(folder, ignore_errors=True)
+    if compress:
+        writer.close()
+        try:
+            pack.pack_result(writer.target, locked=True)
+        except limits.DiskSpaceError as err:  # the result is complete all the same: say so, go on
+            print(
+                f"hosejax: {writer.target} is complete but was not packed ({err}); pack it later "
+                f"with: hosejax pack {writer.target}",
+                file=sys.stderr,
+            )
 
 
 def _saved_where(writer: ResultWriter) -> str:

@@ -64,6 +64,16 @@ class Result:
         done, total = self.tasks
         return self.attrs.get("status") == "complete" and done == total
 
+    def require_complete(self) -> None:
+        """Refuse (`ResultError`) a result that is not complete, saying how to finish it: what
+        `hosejax plot` and `hosejax.open` say."""
+        if not self.complete:
+            done, total = self.tasks
+            raise ResultError(
+                f"{self.path} is incomplete ({done} of {total} chunks); finish it first with "
+                "hosejax sweep CONFIG --resume"
+            )
+
     @property
     def compute(self) -> list[str]:
         return [c for c in str(self.attrs.get("compute", "")).split(",") if c]

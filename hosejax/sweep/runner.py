@@ -181,7 +181,7 @@ def _run_locked(cfg, out, lay, devices, described, resume, force, progress, log)
     if not writer.missing.size:
         already = writer.status == "complete"
         if not already:
-            _finish_result(writer)  # every chunk came from the parts
+            _finish_result(writer, cfg.compress)  # every chunk came from the parts
         writer.close()
         return SweepSummary(
             out,
@@ -294,7 +294,7 @@ def _run_tasks(
         if writer.is_part:
             writer.finish()
         else:
-            _finish_result(writer)
+            _finish_result(writer, cfg.compress)
         status = "complete"
     except KeyboardInterrupt:
         elapsed = time.perf_counter() - t_start

@@ -166,6 +166,27 @@ def _array_bytes(values: np.ndarray) -> int:
     return int(values.nbytes)
 
 
+#: a coordinate's declared long_name of more words than this is moved into its comment
+_LONG_NAME_WORDS = 6
+
+
+def _coordinate_attrs(name: str, dtype, attrs: dict) -> dict:
+    """A coordinate's (or fixed variable's) declared attributes with CF's defaults: `units` "1" on
+    numbers that declare none, none on strings; a long_name that explains (more than a few words,
+    or a legend such as "0: x = 0; 1-3: ...") becomes the `comment`, the name the long_name."""
+    out = dict(attrs)
+    long_name = str(out.get("long_name", ""))
+    if len(long_name.split()) > _LONG_NAME_WORDS or any(c in long_name for c in ":;"):
+        # an explanation, not a label: the label is the coordinate's name, the text its comment
+        out["long_name"] = name.replace("_", " ")
+        out["comment"] = f"{long_name}; {out['comment']}" if out.get("comment") else long_name
+    units = out.pop("units", "")
+    cf = h5files.cf_attrs(dtype, units=units)
+    cf.pop("_FillValue", None)  # coordinates have no missing values
+    out.update(cf)
+    return out
+
+
 class ResultWriter:
     """Creates (or reopens for resume) a result file and writes chunks into it."""
 
@@ -265,19 +286,23 @@ class ResultWriter:
 
     @staticmethod
     def _write_structure(f: h5py.File, cfg: SweepConfig, layout: Layout) -> None:
+        """Coordinates, variables and fixed variables with their CF-1.8 attributes (from the
+        model's `Coordinate`s and `Variable`s): labels as UTF-8 strings, `units` everywhere ("1"
+        for dimensionless), flags for status codes, `_FillValue` NaN on floats, and `coordinates`
+        naming the fixed (auxiliary) variables, e.g. `x0(ic)`, `time(step)`, each uses."""
         shrinking = {dim for dim, _ in layout.shrink}
         for coord in layout.coords:
             values = coord.values
-            if values.dtype == object:  # labels (e.g. scheme names): variable-length UTF-8 strings
-                values = np.array(values, dtype=h5py.string_dtype())
+            if values.dtype.kind in "OSU":  # labels (e.g. scheme names): UTF-8 strings, read as str
+                values = h5files.string_values(values)
             if coord.name in shrinking:
                 d = f.create_dataset(coord.name, data=values, maxshape=(None,), chunks=True)
             else:
                 d = f.create_dataset(coord.name, data=values)
             d.make_scale(coord.name)
-            for k, v in coord.attrs.items():
-                d.attrs[k] = v
+            h5files.set_attrs(d, _coordinate_attrs(coord.name, d.dtype, coord.attrs))
         sizes = {c.name: len(c.values) for c in layout.coords}
+        auxiliary = {name: tuple(dims) for name, dims, _, _ in layout.statics}
         for g in layout.groups:
             for var in g.variables:
                 dims = [*g.base_dims, *var.dims]
@@ -285,15 +310,18 @@ class ResultWriter:
                 d = _allocated_dataset(f, var.name, tuple(sizes[n] for n in dims), var.dtype, axis)
                 for i, dim in enumerate(dims):
                     d.dims[i].attach_scale(f[dim])
-                d.attrs["long_name"] = var.long_name
-                if var.units:
-                    d.attrs["units"] = var.units
+                h5files.set_attrs(d, var.attrs())
+                used = [n for n, ad in auxiliary.items() if ad and set(ad) <= set(dims)]
+                if used:
+                    d.attrs["coordinates"] = " ".join(used)
         for name, dims, data, attrs in layout.statics:
+            data = np.asarray(data)
+            if data.dtype.kind in "OSU":
+                data = h5files.string_values(data)
             d = f.create_dataset(name, data=data)
             for i, dim in enumerate(dims):
                 d.dims[i].attach_scale(f[dim])
-            for k, v in attrs.items():
-                d.attrs[k] = v
+            h5files.set_attrs(d, _coordinate_attrs(name, d.dtype, attrs))
         f.flush()
 
     # -- resume --------------------------------------------------------------------------------

@@ -16,7 +16,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from hosejax.model import Parameter
+from hosejax.model import Parameter, params_repr
 from hosejax.numerics.polynomial import (
     REAL,
     cubic_discriminant,
@@ -50,6 +50,8 @@ class DuffingParams(eqx.Module):
     a: jax.Array = eqx.field(default=-1.0, converter=_float64)
     b: jax.Array = eqx.field(default=1.0, converter=_float64)
     F: jax.Array = eqx.field(default=0.2, converter=_float64)
+
+    __repr__ = params_repr  # values, not f64[] (hosejax.model.params_repr)
 
     def __check_init__(self):
         for name, parameter in PARAMETERS.items():

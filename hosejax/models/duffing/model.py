@@ -66,20 +66,43 @@ class Duffing(Model):
     }
     variables = {
         "equilibria": (
-            Variable("x_eq", ("branch",), F8, "equilibrium x0 (NaN where the root is complex)"),
-            Variable("x_eq_imag", ("branch",), F8, "imaginary part of the root (0 when real)"),
+            Variable(
+                "x_eq",
+                ("branch",),
+                F8,
+                "equilibrium displacement",
+                comment="equilibrium x0 (NaN where the root is complex)",
+            ),
+            Variable(
+                "x_eq_imag",
+                ("branch",),
+                F8,
+                "imaginary part of the root",
+                comment="imaginary part of the root (0 when real)",
+            ),
         ),
         "stability": (
-            Variable("eig_re", ("branch", "mode"), F8, "real part of the characteristic roots r"),
             Variable(
-                "eig_im", ("branch", "mode"), F8, "imaginary part of the characteristic roots"
+                "eig_re",
+                ("branch", "mode"),
+                F8,
+                "characteristic root, real part",
+                comment="real part of the characteristic roots r",
+            ),
+            Variable(
+                "eig_im",
+                ("branch", "mode"),
+                F8,
+                "characteristic root, imaginary part",
+                comment="imaginary part of the characteristic roots",
             ),
             Variable(
                 "stable",
                 ("branch",),
                 I1,
-                "1 stable, 0 unstable, -1 not a real equilibrium",
+                "stability",
                 flags=((1, "stable"), (0, "unstable"), (-1, "not_a_real_equilibrium")),
+                comment="1 stable, 0 unstable, -1 not a real equilibrium",
             ),
         ),
         "folds": (
@@ -87,11 +110,24 @@ class Duffing(Model):
                 "fold_{axis}",
                 ("fold",),
                 F8,
-                "saddle-node values of {axis} (discriminant 0)",
+                "saddle-node values of {axis}",
                 "{unit}",
+                comment="saddle-node values of {axis} (discriminant 0)",
             ),
-            Variable("fold_{axis}_x", ("fold",), F8, "double root x0 at each saddle-node"),
-            Variable("fold_{axis}_count", (), I4, "number of saddle-nodes found along {axis}"),
+            Variable(
+                "fold_{axis}_x",
+                ("fold",),
+                F8,
+                "double root at the saddle-nodes",
+                comment="double root x0 at each saddle-node",
+            ),
+            Variable(
+                "fold_{axis}_count",
+                (),
+                I4,
+                "number of saddle-nodes",
+                comment="number of saddle-nodes found along {axis}",
+            ),
         ),
         "trajectories": shared.trajectory_variables(
             "x(t) of the Duffing equation; NaN after the solve stopped", singular="never"

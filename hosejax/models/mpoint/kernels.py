@@ -83,26 +83,55 @@ def refinement_variables(cfg: SweepConfig):
     f8, i4 = np.dtype("f8"), np.dtype("i4")
     return (
         Variable(
-            "h_used", (), f8, "segment length h of this (scaling, n): h, or L/n with L = n_0 h", "m"
+            "h_used",
+            (),
+            f8,
+            "segment length",
+            "m",
+            comment="segment length h of this (scaling, n): h, or L/n with L = n_0 h",
         ),
-        Variable("n_equilibria", (axis,), i4, "distinct equilibria found in the search box"),
-        Variable("n_stable", (axis,), i4, "stable equilibria among them"),
-        Variable("lead_re_x0", (axis,), f8, "largest real part of the eigenvalues at x = 0"),
+        Variable(
+            "n_equilibria",
+            (axis,),
+            i4,
+            "number of equilibria",
+            comment="distinct equilibria found in the search box",
+        ),
+        Variable(
+            "n_stable",
+            (axis,),
+            i4,
+            "number of stable equilibria",
+            comment="stable equilibria among them",
+        ),
+        Variable(
+            "lead_re_x0",
+            (axis,),
+            f8,
+            "leading real part at x = 0",
+            comment="largest real part of the eigenvalues at x = 0",
+        ),
         Variable(
             "stable_mean_x",
             (axis,),
             f8,
-            "mean stretch of the stable equilibrium with the largest mean x",
+            "mean stretch of the stable equilibrium",
+            comment="mean stretch of the stable equilibrium with the largest mean x",
         ),
         Variable(
-            "x0_threshold", (), f8, f"{axis} where x = 0 loses stability (NaN if it does not)"
+            "x0_threshold",
+            (),
+            f8,
+            "stability threshold of x = 0",
+            comment=f"{axis} where x = 0 loses stability (NaN if it does not)",
         ),
         Variable(
             "hopf_first",
             (),
             f8,
-            f"first {axis} where a stable equilibrium loses stability to a complex pair (a Hopf point), "
-            "bisected between the samples",
+            "first Hopf point",
+            comment=f"first {axis} where a stable equilibrium loses stability to a complex pair "
+            "(a Hopf point), bisected between the samples",
         ),
     )
 

@@ -230,28 +230,53 @@ class MPoint(Model):
                 "x_eq",
                 ("branch", "dof"),
                 F8,
-                "equilibrium x_1..x_{n-1} of (4.9) (NaN: no more found)",
+                "equilibrium displacement",
+                comment="equilibrium x_1..x_{n-1} of (4.9) (NaN: no more found)",
             ),
-            Variable("eq_residual", ("branch",), F8, "max |R(x_eq, 0, 0)| of the equilibrium"),
             Variable(
-                "n_equilibria", (), I4, "distinct equilibria found in the box (may exceed branch)"
+                "eq_residual",
+                ("branch",),
+                F8,
+                "equilibrium residual",
+                comment="max |R(x_eq, 0, 0)| of the equilibrium",
             ),
-            Variable("n_converged", (), I4, "Newton starts that converged"),
+            Variable(
+                "n_equilibria",
+                (),
+                I4,
+                "number of equilibria",
+                comment="distinct equilibria found in the box (may exceed branch)",
+            ),
+            Variable(
+                "n_converged",
+                (),
+                I4,
+                "converged Newton starts",
+                comment="Newton starts that converged",
+            ),
         ),
         "stability": (
             Variable(
                 "eig_re",
                 ("branch", "mode"),
                 F8,
-                "real part of the eigenvalues of the linearization",
+                "eigenvalue, real part",
+                comment="real part of the eigenvalues of the linearization",
             ),
-            Variable("eig_im", ("branch", "mode"), F8, "imaginary part of the eigenvalues"),
+            Variable(
+                "eig_im",
+                ("branch", "mode"),
+                F8,
+                "eigenvalue, imaginary part",
+                comment="imaginary part of the eigenvalues",
+            ),
             Variable(
                 "stable",
                 ("branch",),
                 I1,
-                "1 stable (every Re < 0), 0 unstable, -1 no equilibrium",
+                "stability",
                 flags=STABLE_FLAGS,
+                comment="1 stable (every Re < 0), 0 unstable, -1 no equilibrium",
             ),
         ),
         "trajectories": shared.trajectory_variables(
@@ -418,13 +443,15 @@ trajectories: {t1: 0.5, saveat: {num: 3}, x0: {values: [0.0]}, xdot0: {values: [
             return shared.trajectory_kernel(cfg, system, fixed, squeeze=False)
         raise ValueError(f"unknown group {group.name!r}")
 
-    def plot(self, result, spec, outdir):
+    def plot(self, result, spec, outdir=None):
+        """The refinement study's figure, `{name: Figure}` (None: the generic figures); `outdir` is
+        unused (the caller saves)."""
         from hosejax.models.mpoint import plots
 
         if not plots.is_refinement(result):
             return None
         name = str(result.attrs.get("name", result.path.stem))
-        return [plots.figure(result, outdir / f"{name}.png", spec)]
+        return {name: plots.figure(result, spec)}
 
     # -- physics and reports -----------------------------------------------------------------------
 

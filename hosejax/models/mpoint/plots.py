@@ -3,17 +3,17 @@ the number of segments n, at fixed segment length h and at fixed tube length L =
 
 Four panels: (a) the u0 where x = 0 loses stability against n, both scalings, with the first Hopf point;
 (b) the number of stable equilibria against u0 per n; (c) the largest real part of the eigenvalues at
-x = 0 against u0 per n; (d) the number of equilibria found against u0 per n.
+x = 0 against u0 per n; (d) the number of equilibria found against u0 per n. `figure` returns the
+`Figure`.
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 
 from hosejax import drawing as common
+from hosejax.spec import PlotSpec
 
 SCALING_STYLE = {
     "fixed_h": ("-", "o", "fixed $h$"),
@@ -25,7 +25,8 @@ def is_refinement(result) -> bool:
     return "x0_threshold" in result.file
 
 
-def figure(result, path: Path, spec) -> Path:
+def figure(result, spec=None):
+    spec = spec or PlotSpec()
     (axis,) = result.axes
     v = result.axis(axis)
     ns = np.asarray(result.file["n_segments"][...], dtype=int)
@@ -56,7 +57,7 @@ def figure(result, path: Path, spec) -> Path:
                 ls=ls,
                 marker=marker,
                 mfc="none",
-                color="tab:red",
+                color=common.OKABE_ITO["vermillion"],
                 label=f"first Hopf point, {label}",
             )
     ax.set_xlabel("number of segments $n$")
@@ -98,4 +99,4 @@ def figure(result, path: Path, spec) -> Path:
         f"solid: fixed h; dashed: fixed L = n_0 h; {common.fixed_text(result)}",
         fontsize=9,
     )
-    return common.save(fig, path)
+    return common.finish(fig)

@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hosejax.model import Parameter
+from hosejax.model import Parameter, params_repr
 from hosejax.numerics import linear
 
 __all__ = [
@@ -103,6 +103,8 @@ class PipeParams(eqx.Module):
     gamma: jax.Array = eqx.field(default=0.0, converter=_float64)
     alpha: jax.Array = eqx.field(default=0.0, converter=_float64)
     sigma: jax.Array = eqx.field(default=0.0, converter=_float64)
+
+    __repr__ = params_repr  # values, not f64[] (hosejax.model.params_repr)
 
     def __check_init__(self):
         for name, parameter in PARAMETERS.items():

@@ -50,36 +50,130 @@ def variables(cfg) -> tuple[Variable, ...]:
     out = []
     if "stability" in cfg.compute:
         out += [
-            Variable("eig_re", ("mode",), f8, "Re of the eigenvalues lambda (q ~ exp(lambda tau))"),
-            Variable("eig_im", ("mode",), f8, "Im of the eigenvalues (the frequency omega)"),
-            Variable("stable", (), i1, "1 if every Re lambda < 0 at the point's u, else 0"),
+            Variable(
+                "eig_re",
+                ("mode",),
+                f8,
+                "eigenvalue, real part",
+                comment="Re of the eigenvalues lambda (q ~ exp(lambda tau))",
+            ),
+            Variable(
+                "eig_im",
+                ("mode",),
+                f8,
+                "eigenvalue, imaginary part",
+                comment="Im of the eigenvalues (the frequency omega)",
+            ),
+            Variable(
+                "stable",
+                (),
+                i1,
+                "stability",
+                flags=((0, "unstable"), (1, "stable")),
+                comment="1 if every Re lambda < 0 at the point's u, else 0",
+            ),
         ]
     if "critical_flow" in cfg.compute:
         out += [
-            Variable("u_cf", (), f8, "critical flow velocity: first loss of stability (NaN: none)"),
-            Variable("u_cf_type", (), i1, "0 none in range, 1 flutter, 2 divergence"),
-            Variable("u_cf_omega", (), f8, "frequency |Im lambda| at u_cf (0 for divergence)"),
             Variable(
-                "crossing_u", ("crossing",), f8, "every stability crossing along u (NaN-padded)"
-            ),
-            Variable("crossing_type", ("crossing",), i1, "1 flutter, 2 divergence, 0 padding"),
-            Variable("crossing_omega", ("crossing",), f8, "frequency of the crossing eigenvalue"),
-            Variable(
-                "crossing_destabilizing", ("crossing",), i1, "1 loses, 0 regains stability, -1 pad"
+                "u_cf",
+                (),
+                f8,
+                "critical flow velocity",
+                comment="first loss of stability (NaN: none)",
             ),
             Variable(
-                "crossing_count", (), np.dtype("i4"), "crossings found (more than kept: truncated)"
+                "u_cf_type",
+                (),
+                i1,
+                "type of instability at u_cf",
+                flags=((0, "none_in_range"), (1, "flutter"), (2, "divergence")),
+                comment="0 none in range, 1 flutter, 2 divergence",
+            ),
+            Variable(
+                "u_cf_omega",
+                (),
+                f8,
+                "frequency at u_cf",
+                comment="frequency |Im lambda| at u_cf (0 for divergence)",
+            ),
+            Variable(
+                "crossing_u",
+                ("crossing",),
+                f8,
+                "flow velocity of the crossing",
+                comment="every stability crossing along u (NaN-padded)",
+            ),
+            Variable(
+                "crossing_type",
+                ("crossing",),
+                i1,
+                "type of crossing",
+                flags=((0, "padding"), (1, "flutter"), (2, "divergence")),
+                comment="1 flutter, 2 divergence, 0 padding",
+            ),
+            Variable(
+                "crossing_omega",
+                ("crossing",),
+                f8,
+                "frequency of the crossing",
+                comment="frequency of the crossing eigenvalue",
+            ),
+            Variable(
+                "crossing_destabilizing",
+                ("crossing",),
+                i1,
+                "direction of crossing",
+                flags=((-1, "padding"), (0, "restabilizing"), (1, "destabilizing")),
+                comment="1 loses, 0 regains stability, -1 pad",
+            ),
+            Variable(
+                "crossing_count",
+                (),
+                np.dtype("i4"),
+                "number of crossings",
+                comment="crossings found (more than kept: truncated)",
             ),
         ]
     if "limit_cycle" in cfg.compute:
         out += [
             Variable(
-                "lc_amplitude", (), f8, "max |Y_L| (free end, units of L) over the second half"
+                "lc_amplitude",
+                (),
+                f8,
+                "limit-cycle amplitude",
+                comment="max |Y_L| (free end, units of L) over the second half",
             ),
-            Variable("lc_omega", (), f8, "frequency of Y_L from its zero crossings (NaN: < 3)"),
-            Variable("lc_settled", (), i1, "1 if the amplitude is steady (a limit cycle), else 0"),
-            Variable("lc_status", (), i1, "0 the nonlinear solve reached t1, 1 it failed"),
-            Variable("lc_tip", ("lc_time",), f8, "lateral position Y_L(tau) of the free end"),
+            Variable(
+                "lc_omega",
+                (),
+                f8,
+                "limit-cycle frequency",
+                comment="frequency of Y_L from its zero crossings (NaN: < 3)",
+            ),
+            Variable(
+                "lc_settled",
+                (),
+                i1,
+                "limit cycle settled",
+                flags=((0, "unsteady"), (1, "limit_cycle")),
+                comment="1 if the amplitude is steady (a limit cycle), else 0",
+            ),
+            Variable(
+                "lc_status",
+                (),
+                i1,
+                "limit-cycle solve status",
+                flags=((0, "ok"), (1, "failed")),
+                comment="0 the nonlinear solve reached t1, 1 it failed",
+            ),
+            Variable(
+                "lc_tip",
+                ("lc_time",),
+                f8,
+                "free-end position",
+                comment="lateral position Y_L(tau) of the free end",
+            ),
         ]
     return tuple(out)
 

@@ -158,10 +158,11 @@ class _Pipe(Model):
             cfg, kernels.make_grid_kernel(cfg, self.matrices(cfg)), self.fixed_params(cfg)
         )
 
-    def plot(self, result, spec, outdir):
+    def plot(self, result, spec, outdir=None):
+        """The pipe's figures, `{name: Figure}`; `outdir` is unused (the caller saves)."""
         from hosejax.models.pipes import plots
 
-        return plots.figures(result, outdir)
+        return plots.figures(result)
 
     def critical_flows(self, values, options):
         from hosejax.models.pipes import report

@@ -1,24 +1,22 @@
 """Figures of an articulated-pipe sweep: the critical flow velocity u_cf against the first axis (β, say),
-one line per value of the second (γ, say), with every stability crossing marked."""
+one line per value of the second (γ, say), with every stability crossing marked; the late limit cycles;
+the u_cf map. Each function returns its `Figure` (`ax`, if given, is the panel to draw on)."""
 
 from __future__ import annotations
 
-from pathlib import Path
+import matplotlib.pyplot as plt
+import numpy as np
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from hosejax.drawing import PlotError, save  # noqa: E402
+from hosejax import drawing as common
+from hosejax.drawing import PlotError
 
 
 def is_articulated(result) -> bool:
     return result.attrs.get("model") == "articulated"
 
 
-def figure(result, path: Path) -> Path:
+def figure(result, ax=None):
+    own = ax is None
     if "critical_flow" not in result.compute:
         raise PlotError(
             f"{result.path}: no critical_flow in this sweep; add it to compute to plot u_cf"
@@ -39,9 +37,10 @@ def figure(result, path: Path) -> Path:
     else:
         second = result.axis(axes[1])
         labels = [f"{axes[1]} = {v:g}" for v in second]
-    fig, ax = plt.subplots(figsize=(7, 4.8))
+    fig, ax = common.new_figure(ax, figsize=(7, 4.8))
     for j, label in enumerate(labels[:8]):
-        (line,) = ax.plot(x, u_cf[:, j], "-", lw=1.6, label=label or "u_cf")
+        color = common.BRANCH_COLORS[j % len(common.BRANCH_COLORS)]
+        (line,) = ax.plot(x, u_cf[:, j], "-", lw=1.6, color=color, label=label or "u_cf")
         for k in range(cu.shape[-1]):
             gain = cdest[:, j, k] == 1
             lose = cdest[:, j, k] == 0
@@ -54,10 +53,10 @@ def figure(result, path: Path) -> Path:
     ax.grid(True, alpha=0.3)
     if labels[0]:
         ax.legend(fontsize=8)
-    return save(fig, path, dpi=120)
+    return common.finish(fig, own)
 
 
-def limit_cycles(result, path: Path) -> Path:
+def limit_cycles(result):
     """Amplitude and frequency of the late nonlinear motion against the first axis (u, say), and the
     free end's motion Y_L(τ) at a few points."""
     axes = result.axes
@@ -94,17 +93,18 @@ def limit_cycles(result, path: Path) -> Path:
     a3.set_ylabel("free end Y_L / L")
     a3.legend(fontsize=8)
     fig.suptitle(f"{result.attrs.get('name', '')}: the flapping pipe past its flutter boundary")
-    return save(fig, path, dpi=120)
+    return common.finish(fig)
 
 
-def stability_map(result, path: Path) -> Path:
+def stability_map(result, ax=None):
     """u_cf over the first two axes (a (beta, gamma) map, say) as a colour map, types hatched."""
     axes = result.axes
     x, y = result.axis(axes[0]), result.axis(axes[1])
     index = tuple(slice(None) if i < 2 else 0 for i in range(len(axes)))
     u_cf = np.asarray(result.file["u_cf"][...])[index]
     kind = np.asarray(result.file["u_cf_type"][...])[index]
-    fig, ax = plt.subplots(figsize=(7, 5))
+    own = ax is None
+    fig, ax = common.new_figure(ax, figsize=(7, 5))
     mesh = ax.pcolormesh(x, y, u_cf.T, shading="nearest", cmap="viridis")
     fig.colorbar(mesh, ax=ax, label="critical flow velocity u_cf")
     div = kind.T == 2
@@ -115,21 +115,25 @@ def stability_map(result, path: Path) -> Path:
     ax.set_xlabel(axes[0])
     ax.set_ylabel(axes[1])
     ax.set_title(f"{result.attrs.get('name', '')}: u_cf over ({axes[0]}, {axes[1]})", fontsize=10)
-    return save(fig, path, dpi=120)
+    return common.finish(fig, own)
 
 
-def figures(result, outdir: Path) -> list[Path]:
-    """Every figure of a pipe sweep: limit cycles, u_cf against the first axis, the 2-D map."""
-    from hosejax.drawing import PlotError
-
+def figures(result) -> dict:
+    """Every figure of a pipe sweep, `{name: Figure}`: limit cycles, u_cf against the first axis, the
+    2-D map."""
     name = str(result.attrs.get("name", result.path.stem))
-    out = []
-    if "limit_cycle" in result.compute:
-        out.append(limit_cycles(result, outdir / f"{name}_limit_cycle.png"))
-    if "critical_flow" in result.compute and (result.axes[:1] != ["u"] or not out):
-        out.append(figure(result, outdir / f"{name}.png"))
-        if len(result.axes) >= 2 and min(len(result.axis(a)) for a in result.axes[:2]) >= 4:
-            out.append(stability_map(result, outdir / f"{name}_map.png"))
-    if not out:
+    if "limit_cycle" not in result.compute and "critical_flow" not in result.compute:
         raise PlotError(f"{result.path}: plots need critical_flow or limit_cycle in compute")
+    out = {}
+    try:
+        if "limit_cycle" in result.compute:
+            out[f"{name}_limit_cycle"] = limit_cycles(result)
+        if "critical_flow" in result.compute and (result.axes[:1] != ["u"] or not out):
+            out[name] = figure(result)
+            if len(result.axes) >= 2 and min(len(result.axis(a)) for a in result.axes[:2]) >= 4:
+                out[f"{name}_map"] = stability_map(result)
+    except BaseException:
+        for fig in out.values():
+            plt.close(fig)
+        raise
     return out

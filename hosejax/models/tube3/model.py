@@ -18,15 +18,27 @@ STABLE_FLAGS = ((1, "stable"), (0, "unstable"), (-1, "not_a_real_equilibrium"))
 def fold_variables(axis: str, unit: str, what: str = "discriminant of (3.45) = 0"):
     """The fold variables along `axis` (saddle-node values, the double root, the count)."""
     return (
-        Variable(f"fold_{axis}", ("fold",), F8, f"saddle-node values of {axis} ({what})", unit),
         Variable(
-            f"fold_{axis}_x", ("fold",), F8, f"double root x0 at each saddle-node along {axis}"
+            f"fold_{axis}",
+            ("fold",),
+            F8,
+            f"saddle-node values of {axis}",
+            unit,
+            comment=f"saddle-node values of {axis} ({what})",
+        ),
+        Variable(
+            f"fold_{axis}_x",
+            ("fold",),
+            F8,
+            "double root at the saddle-nodes",
+            comment=f"double root x0 at each saddle-node along {axis}",
         ),
         Variable(
             f"fold_{axis}_count",
             (),
             I4,
-            f"number of saddle-nodes found along {axis} (more than the fold dimension holds if larger)",
+            "number of saddle-nodes",
+            comment=f"number of saddle-nodes found along {axis} (more than the fold dimension holds if larger)",
         ),
     )
 
@@ -46,13 +58,15 @@ class Tube3(Model):
                 "x_eq",
                 ("branch",),
                 F8,
-                "equilibrium displacement x0 of (3.38) (real root; NaN where complex or absent)",
+                "equilibrium displacement",
+                comment="equilibrium displacement x0 of (3.38) (real root; NaN where complex or absent)",
             ),
             Variable(
                 "x_eq_imag",
                 ("branch",),
                 F8,
-                "imaginary part of the root of (3.45) (0 for real equilibria; NaN where absent)",
+                "imaginary part of the root",
+                comment="imaginary part of the root of (3.45) (0 for real equilibria; NaN where absent)",
             ),
         ),
         "stability": (
@@ -60,20 +74,23 @@ class Tube3(Model):
                 "eig_re",
                 ("branch", "mode"),
                 F8,
-                "real part of the characteristic roots r of (3.50), by descending real part",
+                "characteristic root, real part",
+                comment="real part of the characteristic roots r of (3.50), by descending real part",
             ),
             Variable(
                 "eig_im",
                 ("branch", "mode"),
                 F8,
-                "imaginary part of the characteristic roots r of (3.50)",
+                "characteristic root, imaginary part",
+                comment="imaginary part of the characteristic roots r of (3.50)",
             ),
             Variable(
                 "stable",
                 ("branch",),
                 I1,
-                "1 stable (both Re r < 0), 0 unstable, -1 not a real equilibrium",
+                "stability",
                 flags=STABLE_FLAGS,
+                comment="1 stable (both Re r < 0), 0 unstable, -1 not a real equilibrium",
             ),
         ),
         "folds": fold_variables("{axis}", "{unit}"),

@@ -47,7 +47,7 @@ __all__ = [
 
 
 from hosejax.errors import ParameterError  # noqa: E402  (re-exported)
-from hosejax.model import Parameter, check_parameters  # noqa: E402
+from hosejax.model import Parameter, check_parameters, params_repr  # noqa: E402
 
 #: The thesis's parameters (3.49), with u0 = 0.5 as in (3.40).
 THESIS_DEFAULTS: dict[str, float] = {
@@ -133,6 +133,8 @@ class Tube3Params(eqx.Module):
     beta: jax.Array = _field("beta")
     xi: jax.Array = _field("xi")
     u0: jax.Array = _field("u0")
+
+    __repr__ = params_repr  # values, not f64[] (hosejax.model.params_repr)
 
     def __check_init__(self):
         for name in PARAMETER_NAMES:

@@ -38,7 +38,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from hosejax.model import Parameter
+from hosejax.model import Parameter, params_repr
 from hosejax.models.vi.oscillator import _as_float64, check
 
 __all__ = [
@@ -74,6 +74,8 @@ class CircleParams(eqx.Module):
     m: jax.Array = eqx.field(default=1.0, converter=_as_float64)
     k: jax.Array = eqx.field(default=1.0, converter=_as_float64)
     L: jax.Array = eqx.field(default=0.0, converter=_as_float64)
+
+    __repr__ = params_repr  # values, not f64[] (hosejax.model.params_repr)
 
     def __check_init__(self):
         check(PARAMETERS, self)

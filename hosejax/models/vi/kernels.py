@@ -46,27 +46,63 @@ def variables(cfg: SweepConfig):
     from hosejax.model import Variable
 
     f8, i1 = np.dtype("f8"), np.dtype("i1")
-    out = [Variable("vi_x", ("scheme", "step"), f8, "position x at the kept steps")]
+    out = [
+        Variable(
+            "vi_x", ("scheme", "step"), f8, "position x", comment="position x at the kept steps"
+        )
+    ]
     if cfg.model == "circle":
-        out.append(Variable("vi_y", ("scheme", "step"), f8, "position y at the kept steps"))
+        out.append(
+            Variable(
+                "vi_y", ("scheme", "step"), f8, "position y", comment="position y at the kept steps"
+            )
+        )
     out.append(
         Variable(
             "vi_vx",
             ("scheme", "step"),
             f8,
-            "velocity dx/dt (one-step schemes: the state; two-step: forward difference)",
+            "velocity dx/dt",
+            comment="velocity dx/dt (one-step schemes: the state; two-step: forward difference)",
         )
     )
     if cfg.model == "circle":
-        out.append(Variable("vi_vy", ("scheme", "step"), f8, "velocity dy/dt (as vi_vx)"))
-        out.append(Variable("vi_constraint", ("scheme", "step"), f8, "x^2 + y^2 - 1 (1.47)"))
-    out.append(Variable("vi_energy", ("scheme", "step"), f8, "total energy m|v|^2/2 + U"))
+        out.append(
+            Variable(
+                "vi_vy",
+                ("scheme", "step"),
+                f8,
+                "velocity dy/dt",
+                comment="velocity dy/dt (as vi_vx)",
+            )
+        )
+        out.append(
+            Variable(
+                "vi_constraint",
+                ("scheme", "step"),
+                f8,
+                "constraint residual",
+                comment="x^2 + y^2 - 1 (1.47)",
+            )
+        )
+    out.append(
+        Variable(
+            "vi_energy", ("scheme", "step"), f8, "total energy", comment="total energy m|v|^2/2 + U"
+        )
+    )
     out.append(
         Variable(
             "vi_status",
             ("scheme",),
             i1,
-            "0 ok, 1 failed step, 2 blew up (non-finite), 3 folded step (polar scheme)",
+            "integration status",
+            flags=(
+                (OK, "ok"),
+                (FAILED_STEP, "failed_step"),
+                (NON_FINITE, "blew_up"),
+                (FOLDED, "folded_step"),
+            ),
+            comment="0 ok, 1 failed step, 2 blew up (non-finite), 3 folded step (polar scheme)",
         )
     )
     return tuple(out)

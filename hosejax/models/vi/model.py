@@ -202,11 +202,12 @@ class _VI(Model):
 
         return shared.grid_kernel(cfg, kernels.make_kernel(cfg), self.fixed_params(cfg))
 
-    def plot(self, result, spec, outdir):
+    def plot(self, result, spec, outdir=None):
+        """The schemes' figure, `{name: Figure}`; `outdir` is unused (the caller saves)."""
         from hosejax.models.vi import plots
 
         name = str(result.attrs.get("name", result.path.stem))
-        return [plots.figure(result, outdir / f"{name}.png", spec, spec.kind or "vi")]
+        return {name: plots.figure(result, spec, spec.kind or "vi")}
 
 
 class Oscillator(_VI):

@@ -17,7 +17,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from hosejax.model import Parameter
+from hosejax.model import Parameter, params_repr
 
 __all__ = [
     "OscillatorParams",
@@ -58,6 +58,8 @@ class OscillatorParams(eqx.Module):
 
     m: jax.Array = eqx.field(default=1.0, converter=_as_float64)
     k: jax.Array = eqx.field(default=1.0, converter=_as_float64)
+
+    __repr__ = params_repr  # values, not f64[] (hosejax.model.params_repr)
 
     def __check_init__(self):
         check(PARAMETERS, self)

@@ -3,26 +3,26 @@
 Oscillator: x(t) per scheme (Fig 1.1) and the total energy (Fig 1.2). Circle: the path in the (x, y)
 plane with the unit circle (Figs 1.3, 1.4, 1.6a) and the energy, with its rolling mean over
 `integrate.rolling_window` steps (Figs 1.5, 1.6b). A scheme that blows up is drawn until it leaves the
-frame; the energy axis turns logarithmic when the energies span more than three decades.
+frame; the energy axis turns logarithmic when the energies span more than three decades. `figure`
+returns the `Figure`.
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 
 from hosejax import drawing as common
+from hosejax.spec import PlotSpec
 
-SCHEME_COLORS = {
-    "variational": "tab:blue",
-    "polar": "tab:blue",
-    "del": "tab:cyan",
-    "euler": "tab:red",
-    "rk4": "tab:orange",
-    "midpoint": "tab:green",
-    "trapezoid": "tab:purple",
+SCHEME_COLORS = {  # Okabe-Ito
+    "variational": common.OKABE_ITO["blue"],
+    "polar": common.OKABE_ITO["blue"],
+    "del": common.OKABE_ITO["sky_blue"],
+    "euler": common.OKABE_ITO["vermillion"],
+    "rk4": common.OKABE_ITO["orange"],
+    "midpoint": common.OKABE_ITO["bluish_green"],
+    "trapezoid": common.OKABE_ITO["reddish_purple"],
 }
 SCHEME_LABELS = {
     "variational": "variational integrator (1.23)",
@@ -115,7 +115,10 @@ def _energy_panel(ax, result, names, window):
     ax.legend(fontsize=8, loc="best")
 
 
-def figure(result, path: Path, spec, kind: str) -> Path:
+def figure(result, spec=None, kind: str | None = None):
+    """The trajectory and energy panels (`kind` "vi_trajectory" or "vi_energy": that one only)."""
+    spec = spec or PlotSpec()
+    kind = kind or spec.kind or "vi"
     names = _scheme_names(result)
     panels = {"vi_trajectory": ["trajectory"], "vi_energy": ["energy"]}.get(
         kind, ["trajectory", "energy"]
@@ -139,4 +142,4 @@ def figure(result, path: Path, spec, kind: str) -> Path:
         + (f"  [{'; '.join(bad)}]" if bad else ""),
         fontsize=9,
     )
-    return common.save(fig, path)
+    return common.finish(fig)

@@ -12,6 +12,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from resultfiles import datasets
 
 from hosejax import limits
 from hosejax.errors import UserError
@@ -297,17 +298,6 @@ def _items(cfg) -> dict[str, int]:
     return {g.name: model.memory_per_item(cfg, g, sizes) for g in lay.groups}
 
 
-def _read(path) -> dict:
-    out = {}
-    with h5py.File(path, "r") as f:
-        f.visititems(
-            lambda name, obj: (
-                out.__setitem__(name, obj[...]) if isinstance(obj, h5py.Dataset) else None
-            )
-        )
-    return out
-
-
 #: how many of the largest item the memory limit leaves room for, per config (enough for the small
 #: items of the other groups and the bookkeeping, too few for the default chunks)
 ROOM = {"grid_and_trajectories": 8, "folds": 2.5}
@@ -337,7 +327,7 @@ def test_a_chunk_too_large_is_made_smaller_with_the_same_results(tmp_path, monke
     with h5py.File(tmp_path / "small.h5", "r") as f:
         plan = {p["group"]: p["per_task"] for p in json.loads(f["_hosejax"].attrs["plan"])}
     assert plan == {g.name: g.per_task for g in small.groups}
-    a, b = _read(tmp_path / "small.h5"), _read(tmp_path / "default.h5")
+    a, b = datasets(tmp_path / "small.h5"), datasets(tmp_path / "default.h5")
     for data in (a, b):  # the bookkeeping differs (more chunks), the numbers must not
         for key in [k for k in data if k.startswith("_hosejax")]:
             data.pop(key)

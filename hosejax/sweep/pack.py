@@ -30,7 +30,8 @@ import numpy as np
 import yaml
 
 from hosejax import limits, locking
-from hosejax.sweep.store import _BOOK, ResultError
+from hosejax.sweep.results import open_result
+from hosejax.sweep.store import ResultError
 
 __all__ = [
     "CHUNK_BYTES",
@@ -111,29 +112,6 @@ def compress_requested(f: h5py.File) -> bool:
         return False
     storage = data.get("storage") if isinstance(data, dict) else None
     return isinstance(storage, dict) and storage.get("compress") is True
-
-
-def _check_result(f: h5py.File, path: Path) -> None:
-    """Refuse (ResultError, exit 2) a file that is not a complete hosejax sweep result."""
-    if _BOOK not in f or "task_done" not in f[_BOOK] or "fingerprint" not in f[_BOOK].attrs:
-        raise ResultError(
-            f"{path}: not a hosejax sweep result (no /{_BOOK} bookkeeping); give the .h5 a sweep "
-            "wrote (hosejax sweep CONFIG)"
-        )
-    if f.attrs.get("hosejax_kind") == "sweep-part":
-        raise ResultError(
-            f"{path}: one process's part of a multi-process run, not a result; assemble the "
-            "result with hosejax merge, then pack it"
-        )
-    done = np.asarray(f[_BOOK]["task_done"][...])
-    status = f.attrs.get("status")
-    if isinstance(status, bytes):
-        status = status.decode()
-    if status != "complete" or not np.all(done == 1):
-        raise ResultError(
-            f"{path}: refusing to pack an incomplete result ({int(np.sum(done == 1))} of "
-            f"{done.size} chunks written); finish it first: hosejax sweep CONFIG --resume"
-        )
 
 
 def _copy_attrs(src, dst) -> None:
@@ -247,19 +225,13 @@ def pack_result(path: str | Path, *, locked: bool = False, level: int = GZIP_LEV
     if not locked:
         with locking.hold(path, "hosejax pack"):
             return pack_result(path, locked=True, level=level)
-    if not path.exists():
-        raise ResultError(
-            f"{path}: no such file; give the .h5 a sweep wrote (hosejax sweep CONFIG)"
-        )
-    try:
-        src = h5py.File(path, "r")
-    except OSError as err:
-        raise ResultError(f"{path}: not a readable HDF5 file ({err})") from None
+    result = open_result(path)  # refuses a missing, unreadable, damaged file, a part, a non-result
+    src = result.file
     before = path.stat().st_size
     tmp = path.with_name(f".{path.name}.packing-{os.getpid()}")
     try:
         with src:
-            _check_result(src, path)
+            result.require_complete()
             if is_packed(src):
                 return PackReport(path, False, before, before)
             # the copy is at most as large as the data, which is at most the file's size

@@ -20,31 +20,32 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	touch $(STAMP)
 
 ## The main job: every figure config -> sweeps/<name>.h5 -> sweeps/<name>*.png (a few minutes on 2 cores).
+## One header line per step ([3/50] sweep configs/fig1_3.yaml), then the command's own report on
+## stdout; progress on stderr (a bar on a terminal that vanishes when the step ends, in a log a line
+## every 30 s of a longer step: HOSEJAX_PROGRESS_INTERVAL=SECONDS to change it).
+## A step is `hosejax` and its arguments, with | for the spaces (make splits the list on spaces).
+SYNTHETIC := sweeps/synthetic
+FLAPPING  := sweeps/flapping
+STEPS := $(foreach config,$(CONFIGS),sweep|$(config)|--force plot|sweeps/$(basename $(notdir $(config))).h5) \
+  fit|configs/fit_fold_at_half.yaml|--force plot|sweeps/fold_at_half.yaml \
+  fit|configs/fit_equilibria.yaml|--force plot|sweeps/fit_equilibria.yaml \
+  synth|--out|$(SYNTHETIC)|--noise|2|--tilt|0.5|--force \
+  track|--left|$(SYNTHETIC)/left|--right|$(SYNTHETIC)/right|--rest-left|$(SYNTHETIC)/rest_left.png|--rest-right|$(SYNTHETIC)/rest_right.png|--dt|1|--out|$(SYNTHETIC)/snapshots.h5|--force \
+  koopman|$(SYNTHETIC)/snapshots.h5|--out|$(SYNTHETIC)/koopman.h5|--force plot|$(SYNTHETIC)/koopman.h5 \
+  synth|--pipe|--u|5.4|--out|$(FLAPPING)|--noise|2|--force \
+  track|--left|$(FLAPPING)/left|--right|$(FLAPPING)/right|--rest-left|$(FLAPPING)/rest_left.png|--rest-right|$(FLAPPING)/rest_right.png|--dt|0.025|--out|$(FLAPPING)/snapshots.h5|--force \
+  koopman|$(FLAPPING)/snapshots.h5|--out|$(FLAPPING)/koopman.h5|--force plot|$(FLAPPING)/koopman.h5
+
+# the figures; the inverse problems (a fold put at u0 = 0.5, parameters fitted to measured
+# equilibria); §5: a synthetic stereo experiment with known motion, tracked and analysed, and the
+# flapping pipe past its flutter boundary, filmed, tracked and analysed (the README's walk-throughs)
 run: $(STAMP)
-	@for config in $(CONFIGS); do \
-	  name=$$(basename $$config .yaml); \
-	  $(BIN)/hosejax sweep $$config --force --quiet || exit $$?; \
-	  $(BIN)/hosejax plot sweeps/$$name.h5 || exit $$?; \
+	@n=$(words $(STEPS)); i=0; \
+	for step in $(foreach step,$(STEPS),'$(step)'); do \
+	  i=$$((i + 1)); args=$$(printf '%s' "$$step" | tr '|' ' '); \
+	  echo "[$$i/$$n] $${args% --force}"; \
+	  $(BIN)/hosejax $$args || exit $$?; \
 	done
-	@# inverse problems: a fold put at u0 = 0.5, and parameters fitted to measured equilibria
-	$(BIN)/hosejax fit configs/fit_fold_at_half.yaml --force --quiet
-	$(BIN)/hosejax plot sweeps/fold_at_half.yaml
-	$(BIN)/hosejax fit configs/fit_equilibria.yaml --force --quiet
-	$(BIN)/hosejax plot sweeps/fit_equilibria.yaml
-	@# §5: a synthetic stereo experiment with known motion, tracked and analysed (the README's round trip)
-	$(BIN)/hosejax synth --out sweeps/synthetic --noise 2 --tilt 0.5 --force
-	$(BIN)/hosejax track --left sweeps/synthetic/left --right sweeps/synthetic/right \
-	  --rest-left sweeps/synthetic/rest_left.png --rest-right sweeps/synthetic/rest_right.png \
-	  --dt 1 --out sweeps/synthetic/snapshots.h5 --force --quiet
-	$(BIN)/hosejax koopman sweeps/synthetic/snapshots.h5 --out sweeps/synthetic/koopman.h5 --force
-	$(BIN)/hosejax plot sweeps/synthetic/koopman.h5
-	@# the flapping pipe past its flutter boundary, filmed, tracked and analysed (the README's walk-through)
-	$(BIN)/hosejax synth --pipe --u 5.4 --out sweeps/flapping --noise 2 --force
-	$(BIN)/hosejax track --left sweeps/flapping/left --right sweeps/flapping/right \
-	  --rest-left sweeps/flapping/rest_left.png --rest-right sweeps/flapping/rest_right.png \
-	  --dt 0.025 --out sweeps/flapping/snapshots.h5 --force --quiet
-	$(BIN)/hosejax koopman sweeps/flapping/snapshots.h5 --out sweeps/flapping/koopman.h5 --force
-	$(BIN)/hosejax plot sweeps/flapping/koopman.h5
 	@echo "done: results (.h5) and figures (.png) are in sweeps/"
 
 ## The test suite (float64 everywhere; a few minutes on 2 cores).

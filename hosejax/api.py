@@ -12,6 +12,7 @@ and the sweep engine are imported only when called, so that `import hosejax` sta
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -137,7 +138,10 @@ def run(
     the command's `--out`, `--force`, `--resume`: the result goes to `out` (default: the config's
     `output`, relative to the working folder as on the command line); an existing result is refused
     unless `force` (replace it) or `resume` (continue it; a complete one is returned as it is).
-    Progress messages go to stderr (`progress=True`: the progress bar too). `load` as in `open`.
+    Progress and log lines go to the ``hosejax`` logger (`hosejax.progress`), silent until logging
+    is configured for INFO; `progress=True` does that unless it is configured already
+    (`hosejax.progress.configure()`: a bar on a terminal, else a line every 30 s; in a notebook
+    call ``hosejax.progress.configure(bars=True)`` first for a bar). `load` as in `open`.
     """
     from hosejax.sweep.config import load_config, parse_config
     from hosejax.sweep.runner import run_sweep
@@ -162,5 +166,10 @@ def run(
         out = Path(out)
         if out.suffix not in (".h5", ".nc", ".hdf5"):
             raise UserError(f"out={str(out)!r}: give a file name ending in .h5")
-    summary = run_sweep(cfg, out, resume=resume, force=force, progress=progress)
+    if progress:
+        from hosejax import progress as reporting
+
+        if not reporting.LOGGER.isEnabledFor(logging.INFO):
+            reporting.configure()
+    summary = run_sweep(cfg, out, resume=resume, force=force)
     return open(summary.path, load=load)

@@ -73,21 +73,48 @@ def atomic_write(path: Path, data: bytes) -> Path:
 
 
 def git_commit() -> str | None:
-    """The checkout's commit (with `-dirty` for uncommitted changes), or None outside a git checkout."""
-    here = Path(__file__).resolve().parent
+    """The commit of the hosejax checkout this hosejax runs from (with `-dirty` for uncommitted
+    changes), or None when it runs from an installed copy (the version alone says which it is)."""
+    return checkout_commit(Path(__file__).resolve().parent)
+
+
+def checkout_commit(package: Path) -> str | None:
+    """The commit of the hosejax checkout whose package directory is `package`, or None.
+
+    Only a hosejax checkout counts: `package`'s parent must be the top of a git work tree and hold the
+    pyproject.toml of the project named hosejax. A copy installed inside some other git repository (a
+    virtual environment or site-packages in a user's project) is not the user's commit, so None."""
+    root = Path(package).parent
+    if not (root / ".git").exists():
+        return None
     try:
-        head = subprocess.run(
-            ["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
-        )
-        if head.returncode != 0:
-            return None
-        dirty = subprocess.run(
-            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+        import tomllib
+
+        with open(root / "pyproject.toml", "rb") as f:
+            name = tomllib.load(f).get("project", {}).get("name")
+    except (OSError, ValueError):
+        return None
+    if name != "hosejax":
+        return None
+    try:
+        top = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "--show-toplevel", "HEAD"],
             capture_output=True,
             text=True,
             timeout=5,
         )
-        return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+        lines = top.stdout.splitlines()
+        if top.returncode != 0 or len(lines) != 2 or Path(lines[0]).resolve() != root.resolve():
+            return None
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
+        if dirty.returncode != 0:
+            return None
+        return lines[1] + ("-dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return None
 

@@ -149,7 +149,7 @@ def format_reference() -> str:
         "variables with dims (*grid axes, *model dims) (folds: the other axes, then `fold`; "
         "trajectories: the axes, `ic`, then `time`), global attributes (`hosejax_version`, `model`, "
         "`name`, `config` (the YAML text), `param_<name>` for each fixed parameter, `created`, "
-        "`jax_version`, `devices`, `git_commit`, timings, and `status`: `complete` only once every "
+        "`jax_version`, `devices`, `git_commit` (from a hosejax checkout only), timings, and `status`: `complete` only once every "
         "chunk is written) and a group `/_hosejax` (invisible to xarray) with the per-chunk "
         "bookkeeping and the config's fingerprint for `--resume`. While a sweep runs every dataset "
         "is contiguous and allocated up front (crash safety); a complete result may be *packed* "

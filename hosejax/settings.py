@@ -97,19 +97,29 @@ AXIS_VALUE_BYTES = 32
 class Reader:
     """Reads values out of a YAML document, raising `ConfigError` with the file, line and key."""
 
-    def __init__(self, source: str, text: str):
+    def __init__(self, source: str, text: str, overrides=()):
         self.source = source
         self.lines = _line_map(text)
+        #: the command line's KEY=VALUE overrides (`hosejax.overrides`): errors under one name it
+        self.overrides = {tuple(o.path): o.text for o in overrides}
 
     def error(self, path: tuple, message: str) -> ConfigError:
+        path = tuple(path)
+        key = ".".join(str(p) for p in path) if path else "(top level)"
+        for k in range(len(path), 0, -1):  # the value, or a block around it, came from an override
+            if path[:k] in self.overrides:
+                return ConfigError(
+                    f"{self.source}: override {self.overrides[path[:k]]}: {key}: {message}"
+                )
         line = None
         for k in range(len(path), -1, -1):
             if path[:k] in self.lines:
                 line = self.lines[path[:k]]
                 break
         where = f"{self.source}:{line}" if line else self.source
-        key = ".".join(str(p) for p in path) if path else "(top level)"
-        return ConfigError(f"{where}: {key}: {message}")
+        inside = [t for p, t in self.overrides.items() if p[: len(path)] == path]
+        with_overrides = f" (with override {', '.join(inside)})" if inside else ""
+        return ConfigError(f"{where}: {key}: {message}{with_overrides}")
 
     def size_error(self, path: tuple, err: limits.SizeError) -> ConfigSizeError:
         """`err` (a `limits.SizeError`) as a `ConfigSizeError` naming the file, line and key."""

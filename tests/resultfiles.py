@@ -40,3 +40,12 @@ def assert_identical(path, reference: dict) -> None:
     assert got.keys() == reference.keys()
     for k, v in reference.items():
         np.testing.assert_array_equal(got[k], v, err_msg=k)
+
+
+def write_config(tmp_path, body: str, name: str = "s"):
+    """`body` (a template with {out}) written as tmp_path/NAME.yaml, its output tmp_path/NAME.h5."""
+    import textwrap
+
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(textwrap.dedent(body).format(out=tmp_path / f"{name}.h5"))
+    return path

@@ -204,22 +204,6 @@ def test_a_flag_of_another_model_is_a_one_line_usage_error(capsys):
             "--box must be a positive number (got -1.0)",
         ),
         (
-            [
-                "scan",
-                "--model",
-                "mpoint",
-                "--n-segments",
-                "50",
-                "--axis",
-                "u0",
-                "--from",
-                "0",
-                "--to",
-                "1",
-            ],
-            "--n-segments above 45",
-        ),
-        (
             ["point", "--model", "mpoint", "--n-segments", "3", "--mu-closure", "x"],
             "invalid choice",
         ),

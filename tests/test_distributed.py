@@ -7,12 +7,11 @@ import signal
 import socket
 import subprocess
 import sys
-import textwrap
 import time
 
 import h5py
 import pytest
-from resultfiles import LONG, assert_identical, datasets
+from resultfiles import LONG, assert_identical, datasets, write_config
 
 from hosejax.cli import main
 from hosejax.sweep import distributed
@@ -56,12 +55,6 @@ compute: [equilibria, stability]
 chunk: 8
 output: {out}
 """
-
-
-def _config(tmp_path, body, name="s"):
-    path = tmp_path / f"{name}.yaml"
-    path.write_text(textwrap.dedent(body).format(out=tmp_path / f"{name}.h5"))
-    return path
 
 
 def _free_port() -> int:
@@ -116,14 +109,14 @@ def _finish(procs, timeout=240):
 @pytest.fixture(scope="module")
 def long_reference(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ref")
-    cfg = load_config(_config(tmp, LONG, name="ref"))
+    cfg = load_config(write_config(tmp, LONG, name="ref"))
     run_sweep(cfg)
     return datasets(cfg.output)
 
 
 @pytest.mark.parametrize("body", [MIXED, MPOINT], ids=["tube3", "mpoint"])
 def test_two_processes_give_the_single_process_result_value_for_value(tmp_path, body):
-    cfg_path = _config(tmp_path, body)
+    cfg_path = write_config(tmp_path, body)
     reference = tmp_path / "single.h5"
     single = run_sweep(load_config(cfg_path), reference)  # this process: both CPU devices
     assert single.status == "complete"
@@ -132,6 +125,10 @@ def test_two_processes_give_the_single_process_result_value_for_value(tmp_path, 
         assert code == 0, stderr
     assert "process 1 of 2: wrote" in results[1][1] and "process 0 assembles" in results[1][1]
     assert "wrote" in results[0][1] and "2 processes, 2 devices" in results[0][1]
+    # stdout carries hosejax's own line alone (the runtime's C++ chatter, gloo's, goes to stderr)
+    for (_code, stdout, _stderr), own in zip(results, ("wrote ", "process 1 of 2: "), strict=True):
+        lines = stdout.splitlines()
+        assert len(lines) == 1 and lines[0].startswith(own), stdout
     out = tmp_path / "s.h5"
     with open_result(out) as r:
         assert r.complete and r.attrs["devices"] == "2 processes, 2 devices (cpu)"
@@ -179,7 +176,7 @@ def _shares(out):
 def test_killed_process_leaves_its_chunks_missing_and_resume_recomputes_exactly_those(
     tmp_path, long_reference, resume_with
 ):
-    cfg_path = _config(tmp_path, LONG)
+    cfg_path = write_config(tmp_path, LONG)
     out = tmp_path / "s.h5"
     procs = _launch(cfg_path, 2)
     _wait_for_part_chunks(procs, out, process_id=1, minimum=1)
@@ -257,7 +254,7 @@ def test_killed_process_leaves_its_chunks_missing_and_resume_recomputes_exactly_
     ],
 )
 def test_bad_multi_process_flags_exit_2_with_one_line(tmp_path, capsys, flags, needle):
-    cfg_path = _config(tmp_path, LONG)
+    cfg_path = write_config(tmp_path, LONG)
     assert main(["sweep", str(cfg_path), "--quiet", *flags]) == 2
     err = capsys.readouterr().err
     assert needle in err and err.count("\n") == 1
@@ -265,7 +262,7 @@ def test_bad_multi_process_flags_exit_2_with_one_line(tmp_path, capsys, flags, n
 
 
 def test_processes_with_different_configs_are_refused(tmp_path):
-    a = _config(tmp_path, LONG, name="a")
+    a = write_config(tmp_path, LONG, name="a")
     b = tmp_path / "b.yaml"
     b.write_text(a.read_text().replace("num: 600", "num: 601"))
     port = _free_port()

@@ -137,6 +137,8 @@ LAYERS = [
             "devices",
             "limits",
             "locking",
+            "progress",
+            "overrides",
         ),
     ),
     ("models", ("models",)),

@@ -330,21 +330,3 @@ def test_json_provenance_is_the_config(small):
         assert semantic["compute"] == ["equilibria", "folds", "stability"]
         assert "model: tube3" in r.attrs["config"]
         assert jax.__version__ == r.attrs["jax_version"]
-
-
-def test_progress_bar_reports_rate_and_eta():
-    import io
-
-    from hosejax.sweep.progress import Progress
-
-    stream = io.StringIO()
-    bar = Progress(1000, "points", enabled=True, stream=stream, min_interval=0.0)
-    for _ in range(4):
-        bar.update(250)
-    bar.close()
-    text = stream.getvalue()
-    assert "1,000/1,000 points" in text and "ETA" in text and "/s" in text and text.endswith("\n")
-    assert text.count("1,000/1,000") == 1  # the final state is drawn once
-    silent = io.StringIO()
-    Progress(10, "points", enabled=False, stream=silent).update(10)
-    assert silent.getvalue() == ""

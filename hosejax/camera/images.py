@@ -23,6 +23,7 @@ import numpy as np
 
 from hosejax import limits
 from hosejax.errors import UserError
+from hosejax.progress import Progress
 
 __all__ = [
     "CameraError",
@@ -176,12 +177,15 @@ def read_frames(folder) -> tuple[np.ndarray, list[Path]]:
     )
     frames = np.empty((len(paths),) + first.shape, dtype=np.float64)
     frames[0] = first
-    for i, p in enumerate(paths[1:], start=1):
-        img = read_image(p)
-        if img.shape != first.shape:
-            raise CameraError(
-                f"{p}: image size {_size(img.shape)} differs from {_size(first.shape)} of "
-                f"{paths[0].name}; all frames of a camera must have the same size (crop them alike)"
-            )
-        frames[i] = img
+    with Progress(len(paths), "frames", desc=f"read {Path(folder)}") as bar:
+        bar.update(1)
+        for i, p in enumerate(paths[1:], start=1):
+            img = read_image(p)
+            if img.shape != first.shape:
+                raise CameraError(
+                    f"{p}: image size {_size(img.shape)} differs from {_size(first.shape)} of "
+                    f"{paths[0].name}; all frames of a camera must have the same size (crop them alike)"
+                )
+            frames[i] = img
+            bar.update(1)
     return frames, paths

@@ -18,6 +18,7 @@ fixed top, in rows), in pixels or, with `scale`, in length units.
 from __future__ import annotations
 
 import dataclasses
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,8 @@ from hosejax.camera.centreline import auto_threshold, centreline, check_tube
 from hosejax.camera.images import CameraError
 
 __all__ = ["Trial", "Snapshots", "track", "write_snapshots", "read_snapshots", "snapshot_matrix"]
+
+LOGGER = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,12 +91,17 @@ def _rest(path: Path, shape: tuple[int, int], threshold: float, min_rows: int, r
     return np.asarray(centre)[0], mask[0]
 
 
-def _track_one(trial, angle_deg, points, threshold, min_rows, refine, smooth):
+def _track_one(trial, angle_deg, points, threshold, min_rows, refine, smooth, name="trial 0"):
     import jax.numpy as jnp
 
     left, left_paths = images.read_frames(trial.left)
     right, right_paths = images.read_frames(trial.right)
     _same_frames(trial, left_paths, right_paths, left, right)
+    LOGGER.info(
+        "%s: centrelines, rest correction, stereo 3-D and arc length of %s frames",
+        name,
+        f"{len(left_paths):,}",
+    )
     shape = left.shape[1:]
     rows = shape[0]
     min_rows = min_rows if min_rows is not None else max(3, rows // 10)
@@ -158,7 +166,10 @@ def track(
 
     `refine` (sub-pixel refinement passes of the centre, `hosejax.camera.centreline`; 0 is the thesis's
     fit alone) and `smooth` (rows of Gaussian smoothing used only to measure the arc length; 0 is the
-    thesis's (5.23) on the raw centreline) default to the settings that track synthetic data best."""
+    thesis's (5.23) on the raw centreline) default to the settings that track synthetic data best.
+
+    Progress (frames read) and the steps go to the ``hosejax`` logger (`hosejax.progress`); `log`, a
+    callable taking a message, is kept for compatibility (it is told each trial's folders)."""
     if not dt > 0:
         raise CameraError(f"--dt must be > 0 seconds, got {dt}")
     if not 0 < angle_deg < 180:
@@ -169,9 +180,11 @@ def track(
         raise CameraError(f"--scale must be > 0 (length per pixel), got {scale}")
     results = []
     for k, trial in enumerate(trials):
-        if log:
-            log(f"trial {k}: {trial.left} + {trial.right}")
-        results.append(_track_one(trial, angle_deg, points, threshold, min_rows, refine, smooth))
+        (log or LOGGER.debug)(f"trial {k}: {trial.left} + {trial.right}")
+        name = f"trial {k}" if len(trials) > 1 else "track"
+        results.append(
+            _track_one(trial, angle_deg, points, threshold, min_rows, refine, smooth, name)
+        )
     frames = {r["frames"] for r in results}
     if len(frames) > 1:
         raise CameraError(

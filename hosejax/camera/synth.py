@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from hosejax.camera.images import CameraError
+from hosejax.progress import Progress
 
 __all__ = ["mode_shape", "rigid_rotation", "render", "write_experiment"]
 
@@ -201,9 +202,11 @@ def render(
     args = (width, float(radius_px), float(background), float(tube))
     left = np.empty((F, H, width))
     right = np.empty((F, H, width))
-    for f in range(F):
-        left[f] = finish(_draw(off_l + w[f], *args))
-        right[f] = finish(_draw(off_r + x[f], *args))
+    with Progress(F, "frames", desc="render") as bar:
+        for f in range(F):
+            left[f] = finish(_draw(off_l + w[f], *args))
+            right[f] = finish(_draw(off_r + x[f], *args))
+            bar.update(1)
     straight = np.where(np.isfinite(x[0]), 0.0, np.nan)
     return {
         "left": left,
@@ -273,10 +276,12 @@ def write_experiment(
     names = [f"frame_{k:0{digits}d}{suffix}" for k in range(n)]
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     try:
-        for cam in ("left", "right"):
-            (tmp / cam).mkdir()
-            for k, name in enumerate(names):
-                _save(rendered[cam][k], tmp / cam / name, bits, fmt)
+        with Progress(2 * n, "images", desc=f"write {out}") as bar:
+            for cam in ("left", "right"):
+                (tmp / cam).mkdir()
+                for k, name in enumerate(names):
+                    _save(rendered[cam][k], tmp / cam / name, bits, fmt)
+                    bar.update(1)
         _save(rendered["rest_left"], tmp / f"rest_left{suffix}", bits, fmt)
         _save(rendered["rest_right"], tmp / f"rest_right{suffix}", bits, fmt)
         np.savez(

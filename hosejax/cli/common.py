@@ -28,6 +28,7 @@ __all__ = [
     "params_line",
     "enable_compilation_cache",
     "input_file",
+    "input_files",
 ]
 
 EXIT_INTERRUPTED = 130
@@ -287,6 +288,24 @@ def input_file(text: str, what: str, hint: str) -> Path:
     if path.is_dir():
         raise UsageError(f"{text}: is a folder, not {what}; {hint}")
     return path
+
+
+def input_files(texts: list[str], what: str, hint: str) -> list[Path]:
+    """Input files given on the command line, in order; a name with glob characters (``*?[``) that
+    is not itself a file is expanded (sorted), as a shell would, for quoted globs and shells that do
+    not expand them. A glob that matches nothing is a `UsageError` naming it."""
+    import glob
+
+    paths: list[Path] = []
+    for text in texts:
+        if any(c in str(text) for c in "*?[") and not Path(text).exists():
+            matches = sorted(glob.glob(str(text)))
+            if not matches:
+                raise UsageError(f"{text}: no file matches this pattern; {hint}")
+            paths += [input_file(m, what, hint) for m in matches]
+        else:
+            paths.append(input_file(text, what, hint))
+    return paths
 
 
 def json_number(v):

@@ -10,6 +10,9 @@ from hosejax.cli.common import count, number
 
 __all__ = ["add_parser", "run"]
 
+#: the one line `hosejax --help` shows for this command
+HELP = "critical flow velocities of a cantilevered pipe conveying fluid (the garden-hose flutter)"
+
 #: the flow velocity: what the command searches along, over (0, --u-max], so not a flag of its own
 SEARCHED = "u"
 
@@ -18,7 +21,7 @@ def add_parser(sub) -> None:
     models = flags.offering("critical_flows")
     fl = sub.add_parser(
         "flutter",
-        help="critical flow velocities of a cantilevered pipe conveying fluid (the garden-hose flutter)",
+        help=HELP,
         description="Stability of the straight pipe against the dimensionless flow velocity u "
         "(Paidoussis's variables): every crossing (flutter or divergence) in (0, U_MAX], refined by "
         "bisection, for the chosen model (--model).",

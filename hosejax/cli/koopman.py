@@ -2,18 +2,22 @@
 
 from __future__ import annotations
 
-import sys
+import json
+import logging
 from pathlib import Path
 
 from hosejax.cli.common import UsageError, count, input_file, number
 
 __all__ = ["add_parser", "run"]
 
+#: the one line `hosejax --help` shows for this command
+HELP = "Koopman modes and frequencies (DMD) of a snapshot file, batched over trials"
+
 
 def add_parser(sub) -> None:
     ko = sub.add_parser(
         "koopman",
-        help="Koopman modes and frequencies (DMD) of a snapshot file, batched over trials",
+        help=HELP,
         description="Koopman/DMD analysis of every trial of a snapshot file in one vmapped kernel: "
         "the thesis's companion-matrix Arnoldi method (5.13)-(5.22), SVD-based DMD or exact DMD.",
     )
@@ -39,6 +43,9 @@ def add_parser(sub) -> None:
         "--out", default=None, metavar="FILE", help="default koopman.h5 beside the snapshots"
     )
     ko.add_argument("--force", action="store_true", help="replace an existing output file")
+    ko.add_argument(
+        "--json", action="store_true", help="print the summary (every trial) as one JSON object"
+    )
     ko.set_defaults(run=run)
 
 
@@ -75,7 +82,10 @@ def run(args) -> int:
     write_koopman(out, a, settings, force=args.force)
     for ws in a["warnings"]:
         for w in ws:
-            print(f"hosejax: warning: {w}", file=sys.stderr)
+            logging.getLogger("hosejax.koopman").warning("warning: %s", w)
+    if args.json:
+        print(json.dumps(koopman_record(a, settings, out)))
+        return 0
     print(
         f"{settings.method} DMD of {a['source']} (dt = {a['dt']:g} s, Nyquist {0.5 / a['dt']:g} Hz):"
     )
@@ -93,3 +103,44 @@ def run(args) -> int:
             )
     print(f"wrote {out}; plot it with: hosejax plot {out}")
     return 0
+
+
+def koopman_record(a: dict, settings, out: Path) -> dict:
+    """The summary as JSON values: per trial its rank, condition number, mean mode and leading modes
+    (eigenvalue, |lambda|, omega in rad/s, frequency in Hz, growth rate in 1/s, mode norm)."""
+    from hosejax.cli.common import json_number
+    from hosejax.plots.koopman import leading_modes
+
+    trials = []
+    for t in range(a["eigenvalues"].shape[0]):
+        eig, norms = a["eigenvalues"][t], a["mode_norms"][t]
+        mean = int(a["mean_mode"][t])
+        modes = [
+            {
+                "mode": int(j),
+                "eigenvalue": [json_number(eig[j].real), json_number(eig[j].imag)],
+                "abs": json_number(abs(eig[j])),
+                "omega_rad_s": json_number(abs(a["omega"][t][j])),
+                "frequency_hz": json_number(abs(a["hz"][t][j])),
+                "growth_per_s": json_number(a["growth"][t][j]),
+                "norm": json_number(norms[j]),
+            }
+            for j in leading_modes(eig, norms, mean)
+        ]
+        trials.append(
+            {
+                "rank": int(a["rank"][t]),
+                "cond": json_number(a["cond"][t]),
+                "mean_mode": mean,
+                "leading_modes": modes,
+                "warnings": list(a["warnings"][t]),
+            }
+        )
+    return {
+        "kind": "koopman",
+        "method": settings.method,
+        "source": str(a["source"]),
+        "dt": float(a["dt"]),
+        "path": str(out),
+        "trials": trials,
+    }

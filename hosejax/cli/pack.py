@@ -6,11 +6,14 @@ from hosejax.cli.common import input_file
 
 __all__ = ["add_parser", "run"]
 
+#: the one line `hosejax --help` shows for this command
+HELP = "rewrite a complete sweep result chunked and compressed"
+
 
 def add_parser(sub) -> None:
     pack = sub.add_parser(
         "pack",
-        help="rewrite a complete sweep result chunked and compressed",
+        help=HELP,
         description="Rewrite a complete sweep result with HDF5 chunks aligned to the grid's leading "
         "axes and gzip + shuffle compression (what a sweep does itself with storage: {compress: "
         "true}). Values, dtypes, dimensions, coordinates and attributes are unchanged; the new file "

@@ -8,10 +8,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hosejax.cli.common import count, input_file
+from hosejax.cli.common import count, input_files
 from hosejax.drawing import DPI, FORMATS
 
 __all__ = ["add_parser", "run"]
+
+#: the one line `hosejax --help` shows for this command
+HELP = "draw the figures that fit a sweep result (PNG, PDF or SVG)"
 
 #: the --dpi range (the default is `hosejax.drawing.DPI`)
 DPI_RANGE = (20, 1200)
@@ -20,11 +23,16 @@ DPI_RANGE = (20, 1200)
 def add_parser(sub) -> None:
     plot = sub.add_parser(
         "plot",
-        help="draw the figures that fit a sweep result (PNG, PDF or SVG)",
+        help=HELP,
         description="Draw the figures that fit a complete sweep result, a fit's record or a Koopman "
         "analysis as PNG (or PDF, SVG) files and print their paths.",
     )
-    plot.add_argument("result", metavar="RESULT.h5")
+    plot.add_argument(
+        "results",
+        nargs="+",
+        metavar="RESULT.h5",
+        help="results, fit records or Koopman files (several, or quoted globs)",
+    )
     plot.add_argument(
         "--out", metavar="DIR", help="folder for the figures (default: the result's folder)"
     )
@@ -53,16 +61,16 @@ def _offscreen() -> None:
 
 
 def run(args) -> int:
-    source = input_file(
-        args.result,
+    sources = input_files(
+        args.results,
         "a result file",
         "give the .h5 a sweep or hosejax koopman wrote, or a fit's .yaml",
     )
     _offscreen()
     from hosejax.plots import figures, save_figures
 
-    outdir = Path(args.out) if args.out else source.parent
-    paths = save_figures(figures(source), outdir, format=args.format, dpi=args.dpi)
-    for path in paths:
-        print(path)
+    for source in sources:  # each file's figures are drawn and saved before the next is read
+        outdir = Path(args.out) if args.out else source.parent
+        for path in save_figures(figures(source), outdir, format=args.format, dpi=args.dpi):
+            print(path)
     return 0

@@ -8,12 +8,15 @@ from hosejax.cli import flags
 
 __all__ = ["add_parser", "run"]
 
+#: the one line `hosejax --help` shows for this command
+HELP = "equilibria and their stability at one parameter point"
+
 
 def add_parser(sub) -> None:
     models = flags.offering("point")
     p = sub.add_parser(
         "point",
-        help="equilibria and their stability at one parameter point",
+        help=HELP,
         description="Every equilibrium of the chosen model at one parameter point, with the roots "
         "of its characteristic equation (the eigenvalues of its linearization) and its stability, "
         "sorted by x.",

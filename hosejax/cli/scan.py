@@ -11,13 +11,16 @@ from hosejax.cli.common import UsageError, count, fmt, number, params_line
 
 __all__ = ["add_parser", "run"]
 
+#: the one line `hosejax --help` shows for this command
+HELP = "bifurcation events (folds, stability changes) along one parameter axis"
+
 
 def add_parser(sub) -> None:
     models = flags.offering("scan")
     samples = ", ".join(f"{m.scan_samples} for {m.name}" for m in models)
     s = sub.add_parser(
         "scan",
-        help="bifurcation events (folds, stability changes) along one parameter axis",
+        help=HELP,
         description="Saddle-node folds of the equilibria and every change of stability of any "
         "branch along one parameter axis, the other parameters fixed; each refined by bisection "
         "(to float64 precision where the model can follow the equilibrium).",

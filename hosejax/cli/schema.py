@@ -7,11 +7,14 @@ from pathlib import Path
 
 __all__ = ["add_parser", "run"]
 
+#: the one line `hosejax --help` shows for this command
+HELP = "print the JSON Schema of the sweep config format (for editors)"
+
 
 def add_parser(sub) -> None:
     sc = sub.add_parser(
         "schema",
-        help="print the JSON Schema of the sweep config format (for editors)",
+        help=HELP,
         description="Print a JSON Schema (draft 2020-12) of the YAML sweep configs: the generic keys "
         "and, for each registered model, its parameters, compute kinds and settings. Point an "
         "editor's YAML support at it (e.g. '# yaml-language-server: $schema=sweep.schema.json').",

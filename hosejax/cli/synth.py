@@ -12,6 +12,9 @@ from hosejax.cli.common import UsageError, count, number
 
 __all__ = ["add_parser", "run", "MAX_TILT_DEG"]
 
+#: the one line `hosejax --help` shows for this command
+HELP = "render a synthetic stereo experiment with known motion (for checking the pipeline)"
+
 #: the largest camera tilt (degrees): a small tilt, which rest correction removes
 MAX_TILT_DEG = 45.0
 
@@ -19,7 +22,7 @@ MAX_TILT_DEG = 45.0
 def add_parser(sub) -> None:
     sy = sub.add_parser(
         "synth",
-        help="render a synthetic stereo experiment with known motion (for checking the pipeline)",
+        help=HELP,
         description="Render the two cameras' frames and rest frames of a hanging tube rotating rigidly "
         "about the vertical with 1, 2 or 3 nodes (Fig 5.7), with camera noise and tilt, and write the "
         "true centrelines beside them.",

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-import sys
+import json
 from pathlib import Path
 
 from hosejax.cli.common import UsageError, count, number
 
 __all__ = ["add_parser", "run", "MAX_REFINE"]
+
+#: the one line `hosejax --help` shows for this command
+HELP = "stereo image folders -> 3-D snapshot tensor (thesis §5.2-5.5)"
 
 #: the most sub-pixel refinement passes (each pass is one more compiled step; 1-2 converge)
 MAX_REFINE = 100
@@ -16,7 +19,7 @@ MAX_REFINE = 100
 def add_parser(sub) -> None:
     tr = sub.add_parser(
         "track",
-        help="stereo image folders -> 3-D snapshot tensor (thesis §5.2-5.5)",
+        help=HELP,
         description="Centrelines of the tube in every frame of both cameras (5.1), rest correction, "
         "stereo 3-D (5.3)-(5.5) and arc-length tracking (5.23)-(5.24), into an HDF5 snapshot file. "
         "Repeat the four folder/file options once per trial to put several trials in one file.",
@@ -95,7 +98,7 @@ def add_parser(sub) -> None:
     )
     tr.add_argument("--out", default="snapshots.h5", metavar="FILE", help="default snapshots.h5")
     tr.add_argument("--force", action="store_true", help="replace an existing output file")
-    tr.add_argument("--quiet", action="store_true")
+    tr.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     tr.set_defaults(run=run)
 
 
@@ -130,7 +133,6 @@ def run(args) -> int:
         )
     out = check_output(Path(args.out), args.force, "snapshot")  # before the work, not after
     trials = [Trial(Path(a), Path(b), Path(c), Path(d)) for a, b, c, d in zip(*lists, strict=True)]
-    log = None if args.quiet else (lambda msg: print(msg, file=sys.stderr))
     check_memory(trials, args.points)
     snaps = track(
         trials,
@@ -140,13 +142,17 @@ def run(args) -> int:
         args.scale,
         args.threshold,
         args.min_rows,
-        log,
         refine=args.refine,
         smooth=args.smooth,
     )
     write_snapshots(out, snaps, force=args.force)
     ntrial, nframe, npoint, _ = snaps.xyz.shape
     lost = int((~snaps.valid).sum())
+    if args.json:
+        record = {"kind": "snapshots", "path": str(out), "trials": ntrial, "frames": nframe}
+        record.update(points=npoint, units=snaps.units, lost_point_frames=lost, dt=float(args.dt))
+        print(json.dumps(record))
+        return 0
     print(
         f"wrote {out}: {ntrial} trial(s) x {nframe} frames x {npoint} points, xyz in {snaps.units}"
         + (f" ({lost} point-frames past the tube's end are NaN)" if lost else "")

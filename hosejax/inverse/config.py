@@ -393,6 +393,12 @@ def parse_fit(text: str, source: str = "<fit config>", path: Path | None = None)
 
 
 def load_fit(path: str | Path) -> FitConfig:
+    """Read and validate a fit config (``-``: from standard input; its data files are then found
+    from the current folder)."""
+    from hosejax.overrides import STDIN, read_stdin_config
+
+    if str(path) == STDIN:
+        return parse_fit(read_stdin_config(), "<stdin>", None)
     path = Path(path)
     return parse_fit(
         read_config_text(path, "a fit config (see configs/fit_*.yaml)"), str(path), path

@@ -27,7 +27,7 @@ the standard errors (1σ) and the correlation matrix.
 from __future__ import annotations
 
 import dataclasses
-import sys
+import logging
 import time
 
 import jax
@@ -39,8 +39,11 @@ from hosejax.errors import UserError
 from hosejax.inverse import solve as S
 from hosejax.inverse.config import FitConfig
 from hosejax.models import MODELS
+from hosejax.progress import Progress
 
 __all__ = ["FitError", "FitResult", "run_fit"]
+
+LOGGER = logging.getLogger(__name__)
 
 STATUSES = ("converged", "infeasible", "not_converged", "failed")
 
@@ -168,15 +171,19 @@ def _assign(cfg: FitConfig, p):
     """Each measured row's nearest model equilibrium at p: (positions (rows, d), branch index (rows,))."""
     data = cfg.data
     xs, branches = [], []
-    for row, meas in zip(data.params, data.positions, strict=True):
-        q = MODELS[cfg.model].Params(**{**p.to_dict(), **dict(zip(data.columns, row, strict=True))})
-        eq = _all_equilibria(cfg, q)
-        dist = np.where(np.isfinite(eq[:, 0]), np.linalg.norm(eq - meas, axis=1), np.inf)
-        if not np.isfinite(dist).any():
-            raise FitError(f"no equilibrium at the initial parameters for the data row {row}")
-        k = int(np.argmin(dist))
-        xs.append(eq[k])
-        branches.append(k)
+    with Progress(len(data.params), "rows", desc="fit: equilibria of the data rows") as bar:
+        for row, meas in zip(data.params, data.positions, strict=True):
+            q = MODELS[cfg.model].Params(
+                **{**p.to_dict(), **dict(zip(data.columns, row, strict=True))}
+            )
+            eq = _all_equilibria(cfg, q)
+            dist = np.where(np.isfinite(eq[:, 0]), np.linalg.norm(eq - meas, axis=1), np.inf)
+            if not np.isfinite(dist).any():
+                raise FitError(f"no equilibrium at the initial parameters for the data row {row}")
+            k = int(np.argmin(dist))
+            xs.append(eq[k])
+            branches.append(k)
+            bar.update(1)
     return np.asarray(xs), np.asarray(branches)
 
 
@@ -233,21 +240,18 @@ def _optimizer(spec):
     }[spec.name](lr)
 
 
-def _progress(enabled):
-    if not enabled:
-        return lambda *a: None
-
-    def show(step, total, loss, phi, names):
-        values = ", ".join(f"{n}={v:.8g}" for n, v in zip(names, phi, strict=True))
-        sys.stderr.write(f"\rstep {step:>5}/{total}  loss {loss:.3e}  {values}   ")
-        sys.stderr.flush()
-
-    return show
+def _step_line(step, total, loss, phi, names) -> str:
+    values = ", ".join(f"{n}={v:.8g}" for n, v in zip(names, np.asarray(phi), strict=True))
+    return f"fit: step {step:,}/{total:,}, loss {loss:.3e}, {values}"
 
 
 def run_fit(cfg: FitConfig, progress: bool = False, log=None) -> FitResult:
-    """Run the fit the config describes (module docstring) and return what happened."""
-    log = log or (lambda msg: print(msg, file=sys.stderr))
+    """Run the fit the config describes (module docstring) and return what happened.
+
+    Progress (optimizer steps, rate, ETA; each step's loss and values at DEBUG) goes to the
+    ``hosejax`` logger (`hosejax.progress`). `progress` is kept for compatibility and no longer
+    needed; `log` (a callable taking a message) receives the warnings instead of the logger."""
+    log = log or LOGGER.warning
     t0 = time.perf_counter()
     phys = S.Physics.of(MODELS[cfg.model].residual(cfg))
     base = _base_params(cfg)
@@ -273,7 +277,6 @@ def run_fit(cfg: FitConfig, progress: bool = False, log=None) -> FitResult:
 
     value_and_grad = jax.jit(jax.value_and_grad(loss, has_aux=True))
     opt = _optimizer(cfg.optimizer)
-    show = _progress(progress)
 
     @jax.jit
     def update(u, state, warm, value, grad):
@@ -290,19 +293,21 @@ def run_fit(cfg: FitConfig, progress: bool = False, log=None) -> FitResult:
     history: list[float] = []
     failed_at = None
     steps = cfg.optimizer.steps
-    for step in range(steps + 1):
-        (value, (new_warm, ok)), grad = value_and_grad(u, warm)
-        if not bool(ok) or not np.isfinite(float(value)):
-            failed_at = np.asarray(_to_physical(u, free))
-            break
-        history.append(float(value))
-        best_u, warm = u, new_warm
-        show(step, steps, float(value), np.asarray(_to_physical(u, free)), names)
-        if float(value) <= cfg.optimizer.tol or step == steps:
-            break
-        u, state = update(u, state, warm, value, grad)
-    if progress:
-        sys.stderr.write("\n")
+    LOGGER.debug("fit: %s, at most %d steps, of %s", cfg.optimizer.name, steps, ", ".join(names))
+    with Progress(steps, "steps", desc="fit") as bar:
+        for step in range(steps + 1):
+            (value, (new_warm, ok)), grad = value_and_grad(u, warm)
+            if not bool(ok) or not np.isfinite(float(value)):
+                failed_at = np.asarray(_to_physical(u, free))
+                break
+            history.append(float(value))
+            best_u, warm = u, new_warm
+            if LOGGER.isEnabledFor(logging.DEBUG):
+                LOGGER.debug(_step_line(step, steps, float(value), _to_physical(u, free), names))
+            if float(value) <= cfg.optimizer.tol or step == steps:
+                break
+            u, state = update(u, state, warm, value, grad)
+            bar.update(1)
     u = best_u if history else u
     if not history:
         raise FitError("the model's solves failed at the initial parameters; start elsewhere")
@@ -315,6 +320,7 @@ def run_fit(cfg: FitConfig, progress: bool = False, log=None) -> FitResult:
 
     # Levenberg-Marquardt polish on r(u), accepting only steps that lower the loss
     if cfg.polish:
+        LOGGER.debug("fit: polishing by Levenberg-Marquardt steps")
         u, warm, polished = _polish(residual_u, u, warm)
         history.extend(polished)
     r, warm, ok = jax.jit(residual_u)(u, warm)

@@ -9,6 +9,7 @@ trials stay one batch; how many is reported.
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -18,12 +19,15 @@ from hosejax.errors import UserError
 from hosejax.koopman.dmd import DMDSettings, dmd_batch
 from hosejax.koopman.results import frequencies, mean_mode, warnings_for
 
+LOGGER = logging.getLogger(__name__)
+
 
 class KoopmanError(UserError, ValueError):
     """Input the analysis cannot use (named, with the fix)."""
 
 
 def analyse(snapshot_path: Path, settings: DMDSettings) -> dict:
+    LOGGER.debug("reading %s", snapshot_path)
     snaps = read_snapshots(snapshot_path)
     xyz, valid = snaps["xyz"], snaps["valid"]
     ntrial, nframe, npoint, _ = xyz.shape
@@ -36,6 +40,14 @@ def analyse(snapshot_path: Path, settings: DMDSettings) -> dict:
             "track fewer --points, or check the frames where the tube is lost"
         )
     X = snapshot_matrix(xyz[:, :, keep, :])  # (trial, 3N, frame)
+    LOGGER.info(
+        "%s DMD of %d trial(s) in one batch: %s x %s snapshot matrices, truncation %s",
+        settings.method,
+        ntrial,
+        f"{X.shape[1]:,}",
+        f"{X.shape[2]:,}",
+        settings.truncation,
+    )
     result = {k: np.asarray(v) for k, v in dmd_batch(X, settings).items()}
     freq = {k: np.asarray(v) for k, v in frequencies(result["eigenvalues"], snaps["dt"]).items()}
     mean = np.asarray(mean_mode(result["eigenvalues"]))
@@ -61,6 +73,7 @@ def write_koopman(path: Path, a: dict, settings: DMDSettings, force: bool = Fals
     from hosejax import h5files
 
     path = h5files.check_output(path, force, "Koopman")
+    LOGGER.info("writing %s", path)
     eig = a["eigenvalues"]
     ntrial, nmode = eig.shape
     npts = len(a["points_kept"])

@@ -23,53 +23,6 @@ import numpy as np
 
 __all__ = ["Search", "halton_starts", "grid_starts", "newton", "find_roots", "Roots"]
 
-_PRIMES = (
-    2,
-    3,
-    5,
-    7,
-    11,
-    13,
-    17,
-    19,
-    23,
-    29,
-    31,
-    37,
-    41,
-    43,
-    47,
-    53,
-    59,
-    61,
-    67,
-    71,
-    73,
-    79,
-    83,
-    89,
-    97,
-    101,
-    103,
-    107,
-    109,
-    113,
-    127,
-    131,
-    137,
-    139,
-    149,
-    151,
-    157,
-    163,
-    167,
-    173,
-    179,
-    181,
-    191,
-    193,
-)
-
 
 @dataclasses.dataclass(frozen=True)
 class Search:
@@ -89,24 +42,15 @@ class Search:
         return halton_starts(d, self.starts, self.box)
 
 
-def _radical_inverse(i: np.ndarray, base: int) -> np.ndarray:
-    out = np.zeros(len(i))
-    f = 1.0 / base
-    i = i.copy()
-    while np.any(i > 0):
-        out += f * (i % base)
-        i //= base
-        f /= base
-    return out
-
-
 def halton_starts(d: int, n: int, box: float) -> np.ndarray:
-    """n points of the Halton sequence in [-box, box]^d (the first is the origin's neighbour 0.5)."""
-    if d > len(_PRIMES):
-        raise ValueError(f"halton_starts supports up to {len(_PRIMES)} dimensions, got {d}")
-    idx = np.arange(1, n + 1)
-    unit = np.stack([_radical_inverse(idx, _PRIMES[k]) for k in range(d)], axis=1)
-    return box * (2.0 * unit - 1.0)
+    """n points of the Halton sequence in [-box, box]^d, any d: coordinate k of point i (i = 1, ..., n)
+    is the radical inverse of i in the k-th prime base, unscrambled (`scipy.stats.qmc.Halton` with
+    scramble=False; its point 0, the corner (-box, ..., -box), is skipped)."""
+    from scipy.stats import qmc
+
+    engine = qmc.Halton(d, scramble=False)
+    engine.fast_forward(1)
+    return box * (2.0 * engine.random(n) - 1.0)
 
 
 def grid_starts(d: int, n: int, box: float) -> np.ndarray:

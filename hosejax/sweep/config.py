@@ -18,6 +18,7 @@ import numpy as np
 from hosejax.errors import ConfigError, ParameterError
 from hosejax.integrate.trajectories import ADAPTIVE_SOLVERS, SOLVERS
 from hosejax.models import MODELS
+from hosejax.overrides import STDIN, apply_overrides, dump_config, parse_override, read_stdin_config
 from hosejax.settings import Reader, got, load_yaml, read_config_text, read_settings
 from hosejax.spec import Axis, PlotSpec, SweepConfig, TrajectorySpec
 
@@ -287,10 +288,19 @@ def _parse_storage(ctx: Reader, data: dict) -> bool:
     return compress
 
 
-def parse_config(text: str, source: str = "<config>", path: Path | None = None) -> SweepConfig:
-    """Validate a config given as YAML text; raise `ConfigError` naming the first problem found."""
-    ctx = Reader(source, text)
+def parse_config(
+    text: str, source: str = "<config>", path: Path | None = None, overrides=()
+) -> SweepConfig:
+    """Validate a config given as YAML text; raise `ConfigError` naming the first problem found.
+
+    `overrides`: `hosejax.overrides.Override` values (the command line's ``KEY=VALUE``) set into the
+    document first; the config then records the resulting YAML as its source text."""
+    ctx = Reader(source, text, overrides)
     data = load_yaml(text, source)
+    if overrides:
+        data = apply_overrides(data, list(overrides), source)
+        shown = " ".join(o.text for o in overrides)
+        text = dump_config(data, f"{source} with overrides: {shown}")
     if data is None:
         raise ConfigError(f"{source}: the file is empty; a config needs at least model and grid")
     data = ctx.mapping((), data)
@@ -406,7 +416,36 @@ def parse_config(text: str, source: str = "<config>", path: Path | None = None) 
     return cfg
 
 
-def load_config(path: str | Path) -> SweepConfig:
-    """Read and validate a config file; unreadable files raise `ConfigError` too."""
+def load_config(path: str | Path, overrides: list[str] | tuple = ()) -> SweepConfig:
+    """Read and validate a config file (``-``: standard input), with the command line's ``KEY=VALUE``
+    `overrides` (`hosejax.overrides`); unreadable files raise `ConfigError` too."""
+    parsed = [parse_override(o) for o in overrides]
+    if str(path) == STDIN:
+        return parse_config(read_stdin_config(), source="<stdin>", overrides=parsed)
     path = Path(path)
-    return parse_config(read_config_text(path), source=str(path), path=path)
+    return parse_config(read_config_text(path), source=str(path), path=path, overrides=parsed)
+
+
+def resolved_config(cfg: SweepConfig) -> str:
+    """The config as it will run, as YAML (``hosejax sweep --print-config``): the document given
+    (with its overrides) and the values the engine fills in (name, output, compute, every fixed
+    parameter, chunk, storage, and the model's plain settings left at their defaults). Read back,
+    it gives the same sweep."""
+    data = dict(load_yaml(cfg.source, cfg.source_name) or {})
+    model = MODELS[cfg.model]
+    data["name"] = cfg.name
+    data["output"] = str(cfg.output)
+    data["compute"] = list(cfg.compute)
+    data["params"] = {k: float(v) for k, v in cfg.params.items()}
+    data["chunk"] = int(cfg.chunk)
+    data["storage"] = {**(data.get("storage") or {}), "compress": bool(cfg.compress)}
+    for s in model.settings:
+        value = cfg.settings.get(s.key)
+        if s.key not in data and isinstance(value, bool | int | float | str):
+            data[s.key] = value
+    order = ["model", "name", "description", "output", "compute", "params", "grid"]
+    ordered = {k: data[k] for k in order if k in data}
+    ordered.update((k, v) for k, v in data.items() if k not in ordered)
+    return dump_config(
+        ordered, f"resolved config of {cfg.source_name} (hosejax sweep --print-config)"
+    )

@@ -13,16 +13,22 @@ gives the processes their identity and four synchronisation points (see `runner.
    block: the runtime runs with `jax_enable_recoverability`, and a process that stops sending heartbeats
    for `heartbeat_timeout_s` is dropped), and process 0 assembles the result from all parts. Chunks of a
    process that died stay missing; `--resume` recomputes exactly those.
+
+Stdout carries only hosejax's own lines: the runtime's libraries print on it from C++ (gloo's
+"[Gloo] Rank 0 is connected to 1 peer ranks ..." when the first collective connects), so every call
+into the runtime runs with the process's stdout pointed at its stderr (`_stdout_to_stderr`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import errno
 import math
 import os
 import re
 import socket
+import sys
 import time
 
 import numpy as np
@@ -163,19 +169,8 @@ def initialize(
     ):  # the runtime aborts (a C++ stack trace) where these fail: check them first
         _rendezvous(flags[0], flags[1], flags[2], init_timeout_s)
     try:
-        if flags is not None:
-            jax.distributed.initialize(
-                flags[0],
-                flags[1],
-                flags[2],
-                initialization_timeout=max(1, math.ceil(init_timeout_s)),
-                heartbeat_timeout_seconds=heartbeat_timeout_s,
-            )
-        else:
-            jax.distributed.initialize(
-                initialization_timeout=max(1, math.ceil(init_timeout_s)),
-                heartbeat_timeout_seconds=heartbeat_timeout_s,
-            )
+        with _stdout_to_stderr():
+            _join(jax, flags, heartbeat_timeout_s, init_timeout_s)
     except Exception as err:  # the runtime raises several types (XlaRuntimeError, ValueError, ...)
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         target = flags[0] if flags is not None else f"the {how} coordinator"
@@ -184,12 +179,59 @@ def initialize(
             "Start every process (0 to N-1) with the same --coordinator, and check that process 0's "
             "host and port are reachable from all of them"
         ) from None
-    return ProcessGroup(
-        jax.process_index(),
-        jax.process_count(),
-        flags[0] if flags is not None else str(jax.distributed.global_state.coordinator_address),
-        how,
-    )
+    if flags is not None:
+        coordinator = flags[0]
+    else:  # found by the cluster launcher's environment: the runtime knows where it joined
+        from jax._src import distributed as _runtime
+
+        coordinator = str(_runtime.global_state.coordinator_address)
+    return ProcessGroup(jax.process_index(), jax.process_count(), coordinator, how)
+
+
+def _join(jax, flags, heartbeat_timeout_s: int, init_timeout_s: float) -> None:
+    if flags is not None:
+        jax.distributed.initialize(
+            flags[0],
+            flags[1],
+            flags[2],
+            initialization_timeout=max(1, math.ceil(init_timeout_s)),
+            heartbeat_timeout_seconds=heartbeat_timeout_s,
+        )
+    else:
+        jax.distributed.initialize(
+            initialization_timeout=max(1, math.ceil(init_timeout_s)),
+            heartbeat_timeout_seconds=heartbeat_timeout_s,
+        )
+
+
+@contextlib.contextmanager
+def _stdout_to_stderr():
+    """For the block, file descriptor 1 is a copy of 2: what the runtime's C and C++ code prints on
+    stdout goes to stderr. The buffers (Python's and C's) are flushed on the way in and out, so that
+    what was written before the block goes to stdout and what the block wrote to stderr."""
+    try:
+        sys.stdout.flush()
+        _flush_c_stdio()
+        saved = os.dup(1)
+    except (OSError, ValueError, AttributeError):  # no stdout to protect
+        yield
+        return
+    try:
+        os.dup2(2, 1)
+        yield
+    finally:
+        _flush_c_stdio()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _flush_c_stdio() -> None:
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError, TypeError):
+        pass
 
 
 def _split_address(address: str) -> tuple[str, int]:
@@ -323,16 +365,20 @@ def gather(values) -> np.ndarray:
     from jax.experimental import multihost_utils
 
     row = np.atleast_1d(np.asarray(values, np.int64))
-    return np.asarray(multihost_utils.process_allgather(row)).reshape(-1, row.size)
+    with _stdout_to_stderr():  # the first collective connects gloo, which says so on stdout
+        table = multihost_utils.process_allgather(row)
+    return np.asarray(table).reshape(-1, row.size)
 
 
 def broadcast(values, is_source: bool) -> np.ndarray:
     """Process 0's `values` (a 1-D integer vector) on every process; the others pass a same-shape one."""
     from jax.experimental import multihost_utils
 
-    return np.asarray(
-        multihost_utils.broadcast_one_to_all(np.asarray(values, np.int64), is_source=is_source)
-    )
+    with _stdout_to_stderr():
+        got = multihost_utils.broadcast_one_to_all(
+            np.asarray(values, np.int64), is_source=is_source
+        )
+    return np.asarray(got)
 
 
 def live_processes(name: str) -> list[int]:
@@ -341,15 +387,16 @@ def live_processes(name: str) -> list[int]:
     from jax.experimental import multihost_utils
 
     live_devices = getattr(multihost_utils, "live_devices", None)
-    if live_devices is None:  # an older JAX: a plain barrier (a dead process stops the others)
-        multihost_utils.sync_global_devices(name)
-        return list(range(jax.process_count()))
-    alive: set[int] = set()
-    try:
-        with live_devices(jax.devices()) as devices:  # a barrier on entry and on exit
-            alive = {d.process_index for d in devices}
-    except multihost_utils.ProcessFailureError as err:  # one died between the two
-        alive -= {d.process_index for d in err.failed_devices}
+    with _stdout_to_stderr():
+        if live_devices is None:  # an older JAX: a plain barrier (a dead process stops the others)
+            multihost_utils.sync_global_devices(name)
+            return list(range(jax.process_count()))
+        alive: set[int] = set()
+        try:
+            with live_devices(jax.devices()) as devices:  # a barrier on entry and on exit
+                alive = {d.process_index for d in devices}
+        except multihost_utils.ProcessFailureError as err:  # one died between the two
+            alive -= {d.process_index for d in err.failed_devices}
     return sorted(alive)
 
 
@@ -374,4 +421,5 @@ def leave(group: ProcessGroup) -> None:
                 time.sleep(0.05)
         except Exception:  # noqa: BLE001 - an older runtime without it: shut down as usual
             pass
-    jax.distributed.shutdown()
+    with _stdout_to_stderr():
+        jax.distributed.shutdown()

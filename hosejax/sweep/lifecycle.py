@@ -9,6 +9,7 @@ single-process loop (`hosejax.sweep.runner`) and the multi-process side (`hoseja
 from __future__ import annotations
 
 import dataclasses
+import logging
 import os
 import shutil
 from pathlib import Path
@@ -21,6 +22,8 @@ from hosejax.sweep.parts import absorb_parts, part_files, parts_dir
 from hosejax.sweep.store import Layout, ResultError, ResultWriter, check_resumable
 
 __all__ = ["SweepError", "SweepInterrupted", "SweepIncomplete", "SweepSummary"]
+
+LOGGER = logging.getLogger(__name__)
 
 
 class SweepError(UserError, ValueError):
@@ -130,7 +133,9 @@ def _open_result(
     cfg: SweepConfig, out: Path, lay: Layout, resume: bool, force: bool, described: str, log
 ) -> ResultWriter:
     """Create the result file, or reopen it for --resume taking in the chunks of any parts left by a
-    multi-process run (`_check_start` has said this is allowed)."""
+    multi-process run (`_check_start` has said this is allowed). `log`: where its messages go (None:
+    the logger, at INFO)."""
+    log = log or LOGGER.info
     folder = parts_dir(out)
     pending = pending_path(out)
     if force and folder.exists():
@@ -168,8 +173,6 @@ def _finish_result(writer: ResultWriter, compress: bool | None = None) -> None:
     the parts it was assembled from, and pack it (`hosejax.sweep.pack`: chunked, compressed) where
     `compress` (the config's `storage: {compress: true}`; None: the config stored in the result)
     asks for it. The caller holds the output's lock; the writer is closed when the result is packed."""
-    import sys
-
     from hosejax import limits
     from hosejax.sweep import pack
 
@@ -187,10 +190,11 @@ def _finish_result(writer: ResultWriter, compress: bool | None = None) -> None:
         try:
             pack.pack_result(writer.target, locked=True)
         except limits.DiskSpaceError as err:  # the result is complete all the same: say so, go on
-            print(
-                f"hosejax: {writer.target} is complete but was not packed ({err}); pack it later "
-                f"with: hosejax pack {writer.target}",
-                file=sys.stderr,
+            LOGGER.warning(
+                "%s is complete but was not packed (%s); pack it later with: hosejax pack %s",
+                writer.target,
+                err,
+                writer.target,
             )
 
 

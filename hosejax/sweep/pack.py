@@ -30,6 +30,7 @@ import numpy as np
 import yaml
 
 from hosejax import limits, locking
+from hosejax.progress import Progress
 from hosejax.sweep.results import open_result
 from hosejax.sweep.store import ResultError
 
@@ -58,6 +59,20 @@ GZIP_LEVEL = 1
 _SCALE_ATTRS = ("CLASS", "NAME", "REFERENCE_LIST", "DIMENSION_LIST")
 #: bytes the rewritten file may need beyond its data (metadata, chunk indexes)
 _METADATA_BYTES = 1 << 20
+_MIB = 1 << 20
+
+
+class _Copied:
+    """The progress of the copy in hand (MiB of data rewritten), set by `_write_packed`."""
+
+    bar: Progress | None = None
+    nbytes = 0
+
+    @classmethod
+    def add(cls, nbytes: int) -> None:
+        cls.nbytes += nbytes
+        if cls.bar is not None:
+            cls.bar.update(cls.nbytes // _MIB - cls.bar.done)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -165,8 +180,11 @@ def _copy_dataset(src: h5py.Dataset, group: h5py.Group, name: str, level: int) -
         kwargs["fillvalue"] = src.fillvalue
     d = group.create_dataset(name, **kwargs)
     if src.size:
+        row = src.dtype.itemsize * int(np.prod(src.shape[1:], dtype=np.int64))
         for index in _slabs(src, d.chunks):
             d[index] = src[index]
+            rows = index[0].stop - index[0].start if index else 1
+            _Copied.add(rows * row)
     _copy_attrs(src, d)
     return d
 
@@ -191,11 +209,20 @@ def _copy_tree(src: h5py.Group, dst: h5py.Group, level: int, scales: dict, attac
 
 def _write_packed(src: h5py.File, tmp: Path, level: int) -> None:
     libver = src.libver
-    with h5py.File(tmp, "w", libver=libver) as dst:
-        _copy_attrs(src, dst)
-        scales: dict = {}
-        attach: list = []
-        _copy_tree(src, dst, level, scales, attach)
+    total = sum(d.size * d.dtype.itemsize for d in _datasets(src))
+    with (
+        h5py.File(tmp, "w", libver=libver) as dst,
+        Progress(-(-total // _MIB), "MiB", desc=f"pack {Path(src.filename).name}") as bar,
+    ):
+        _Copied.bar, _Copied.nbytes = bar, 0
+        try:
+            _copy_attrs(src, dst)
+            scales: dict = {}
+            attach: list = []
+            _copy_tree(src, dst, level, scales, attach)
+            bar.update(bar.total - bar.done)  # the last, partial MiB
+        finally:
+            _Copied.bar = None
         for d, label in scales.values():
             d.make_scale(label)
         for d, axis, scale_name in attach:

@@ -10,6 +10,7 @@ import h5py
 import numpy as np
 
 from hosejax.grid import flat_range_slabs
+from hosejax.progress import Progress
 from hosejax.sweep.store import _BOOK, ResultError, ResultWriter
 
 __all__ = ["parts_dir", "part_path", "part_files", "read_range", "read_part", "absorb_parts"]
@@ -81,30 +82,32 @@ def absorb_parts(writer: ResultWriter, parts: list[Path], fingerprint: str) -> i
     """
     copied = 0
     offsets = writer.layout.offsets
-    for path in parts:
-        try:
-            f = h5py.File(path, "r")
-        except OSError as err:
-            raise ResultError(
-                f"{path}: an unreadable part file ({err}); remove it and --resume"
-            ) from None
-        with f:
-            if str(f[_BOOK].attrs.get("fingerprint", "")) != fingerprint:
+    with Progress(int((~writer.done).sum()), "chunks", desc="merge parts") as bar:
+        for path in parts:
+            try:
+                f = h5py.File(path, "r")
+            except OSError as err:
                 raise ResultError(
-                    f"{path}: a part written by a different config; remove {path.parent} or use --force"
-                )
-            done = np.asarray(f[_BOOK]["task_done"][...]).astype(bool)
-            if done.size != writer.done.size:
-                raise ResultError(
-                    f"{path}: a part with {done.size} chunks, the run has {writer.done.size}"
-                )
-            for group in writer.layout.groups:
-                first = offsets[group.name]
-                for k in range(group.n_tasks):
-                    task = first + k
-                    if done[task] and not writer.done[task]:
-                        start, stop = group.task_range(k)
-                        writer.write(group.name, start, stop, read_range(f, group, start, stop))
-                        writer.mark_done(task)
-                        copied += 1
+                    f"{path}: an unreadable part file ({err}); remove it and --resume"
+                ) from None
+            with f:
+                if str(f[_BOOK].attrs.get("fingerprint", "")) != fingerprint:
+                    raise ResultError(
+                        f"{path}: a part written by a different config; remove {path.parent} or use --force"
+                    )
+                done = np.asarray(f[_BOOK]["task_done"][...]).astype(bool)
+                if done.size != writer.done.size:
+                    raise ResultError(
+                        f"{path}: a part with {done.size} chunks, the run has {writer.done.size}"
+                    )
+                for group in writer.layout.groups:
+                    first = offsets[group.name]
+                    for k in range(group.n_tasks):
+                        task = first + k
+                        if done[task] and not writer.done[task]:
+                            start, stop = group.task_range(k)
+                            writer.write(group.name, start, stop, read_range(f, group, start, stop))
+                            writer.mark_done(task)
+                            copied += 1
+                            bar.update(1)
     return copied

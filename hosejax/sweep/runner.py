@@ -13,8 +13,8 @@ Opening, resuming and finishing the result file, `SweepSummary` and the errors a
 from __future__ import annotations
 
 import contextlib
+import logging
 import signal
-import sys
 import threading
 import time
 from pathlib import Path
@@ -25,6 +25,7 @@ import numpy as np
 
 from hosejax import devices as hdev
 from hosejax import limits, locking
+from hosejax.progress import Progress
 from hosejax.spec import SweepConfig
 from hosejax.sweep import tasks
 from hosejax.sweep.assemble import _run_distributed
@@ -40,11 +41,12 @@ from hosejax.sweep.lifecycle import (
     working_file,
 )
 from hosejax.sweep.parts import part_files
-from hosejax.sweep.progress import Progress
 from hosejax.sweep.store import Layout, stored_plan
 from hosejax.sweep.tasks import layout
 
 __all__ = ["run_sweep", "layout"]
+
+LOGGER = logging.getLogger(__name__)
 
 
 class _StopRequest:
@@ -150,8 +152,13 @@ def run_sweep(
 
     `processes` (a `distributed.ProcessGroup`, after `distributed.initialize`) splits the run over the
     processes of a multi-process run; every process calls `run_sweep` with the same arguments.
+
+    Progress (points or lines computed, rate, ETA) and log lines go to the ``hosejax`` logger
+    (`hosejax.progress`): shown once logging is configured for INFO (the command line does it;
+    ``hosejax.progress.configure()`` in a notebook). `progress` is kept for compatibility and no
+    longer needed; `log` (a callable taking a message) replaces the logger for the run's messages.
     """
-    log = log or (lambda msg: print(msg, file=sys.stderr))
+    log = log or LOGGER.info
     out = Path(out) if out is not None else cfg.output
     lay = _planned_layout(cfg, out, resume and not force)
     devices = list(jax.local_devices() if devices is None else devices)
@@ -257,9 +264,26 @@ def _run_tasks(
                     compiled[key] = (gk, kernel, shardings, dt)
                 return compiled[key]
 
-            compile_s += kernel_for(pending[0])[3]
             todo = sum(b - a for a, b in (group.task_range(k) for k in pending))
-            bar = Progress(todo, group.unit, enabled=progress, label=label)
+            LOGGER.debug(
+                "%s%s: compiling the kernel (%s per chunk, %d device(s))",
+                label,
+                group.name,
+                f"{batch:,}",
+                1 if group.single_device else ndev,
+            )
+            compile_s += kernel_for(pending[0])[3]
+            LOGGER.debug(
+                "%s%s: %s %s in %d chunk(s)",
+                label,
+                group.name,
+                f"{todo:,}",
+                group.unit,
+                len(pending),
+            )
+            unit, _, along = group.unit.partition(" ")  # "lines along u0": lines, rate in lines/s
+            desc = f"sweep {group.name}" + (f" ({along})" if along else "")
+            bar = Progress(todo, unit, desc=desc, label=label)
             t0 = time.perf_counter()
 
             def dispatch(k, group=group, batch=batch, compiled=compiled):
@@ -283,6 +307,9 @@ def _run_tasks(
                 writer.mark_done(offset + k)
                 computed += 1
                 bar.update(stop - start)
+                LOGGER.debug(
+                    "%s%s: chunk %d written (rows %d-%d)", label, group.name, k, start, stop
+                )
                 check_stop()
             bar.close()
             if group.name == "grid":

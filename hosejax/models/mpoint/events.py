@@ -46,6 +46,8 @@ can be missed: raise `num`.
 
 from __future__ import annotations
 
+import logging
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -55,8 +57,11 @@ from hosejax.models.tube3.events import Event, _at
 from hosejax.models.tube3.params import Tube3Params
 from hosejax.numerics import crossings
 from hosejax.numerics.roots import Search, newton
+from hosejax.progress import Progress
 
 __all__ = ["scan", "RESIDUAL_RTOL"]
+
+LOGGER = logging.getLogger(__name__)
 
 _BISECTION_STEPS = 45
 #: Newton iterations of the continuation corrector (undamped, from the predictor)
@@ -229,22 +234,24 @@ class _Kernels:
     def sample(self, values, p):
         return jax.tree.map(np.asarray, self.analyze(jnp.asarray(values), p))
 
-    def continue_all(self, v0, v1, x0, h0, p):
+    def continue_all(self, v0, v1, x0, h0, p, desc="scan: continuations"):
         """Continuations of the rows of x0 from v0 to v1 (numpy in and out, in fixed-size batches)."""
         n = len(v0)
         xs, oks, fails = np.full((n, x0.shape[1]), np.nan), np.zeros(n, bool), np.zeros(n, bool)
-        for a in range(0, n, _CHUNK):
-            b = min(n, a + _CHUNK)
-            take = np.minimum(np.arange(a, a + _CHUNK), n - 1)  # padding repeats the last row
-            x, ok, failed = self.continuation(
-                jnp.asarray(v0[take], jnp.float64),
-                jnp.asarray(v1[take], jnp.float64),
-                jnp.asarray(x0[take], jnp.float64),
-                jnp.asarray(h0[take], jnp.float64),
-                p,
-            )
-            xs[a:b], oks[a:b] = np.asarray(x)[: b - a], np.asarray(ok)[: b - a]
-            fails[a:b] = np.asarray(failed)[: b - a]
+        with Progress(n, "branches", desc=desc) as bar:
+            for a in range(0, n, _CHUNK):
+                b = min(n, a + _CHUNK)
+                take = np.minimum(np.arange(a, a + _CHUNK), n - 1)  # padding repeats the last row
+                x, ok, failed = self.continuation(
+                    jnp.asarray(v0[take], jnp.float64),
+                    jnp.asarray(v1[take], jnp.float64),
+                    jnp.asarray(x0[take], jnp.float64),
+                    jnp.asarray(h0[take], jnp.float64),
+                    p,
+                )
+                xs[a:b], oks[a:b] = np.asarray(x)[: b - a], np.asarray(ok)[: b - a]
+                fails[a:b] = np.asarray(failed)[: b - a]
+                bar.update(b - a)
         return xs, oks, fails
 
 
@@ -289,7 +296,16 @@ def _follow_branches(k: _Kernels, p, values, roots):
         v1 = np.array([values[i + 1] if d > 0 else values[i] for i, d, _ in tasks])
         x0 = np.array([roots[i if d > 0 else i + 1][r] for i, d, r in tasks])
         h0 = (v1 - v0) * 0.5**refinement
-        xs, oks, fails = k.continue_all(v0, v1, x0, h0, p)
+        LOGGER.debug(
+            "scan: following %s branch pieces over %d intervals (pass %d, first step 2^-%d of an "
+            "interval)",
+            f"{len(tasks):,}",
+            len(todo),
+            refinement + 1,
+            refinement,
+        )
+        desc = "scan: continuations" + (f" (pass {refinement + 1})" if refinement else "")
+        xs, oks, fails = k.continue_all(v0, v1, x0, h0, p, desc)
         per = {i: ({}, {}) for i in todo}
         for (i, d, r), x, ok, failed in zip(tasks, xs, oks, fails, strict=True):
             other = finite[i + 1] if d > 0 else finite[i]
@@ -347,11 +363,17 @@ def scan(
     search = search or Search()
     k = _kernels(model, axis, search)
     values = np.linspace(start, stop, int(num))
+    LOGGER.info(
+        "scan: equilibria at %d values of %s (%s Newton starts each)",
+        len(values),
+        axis,
+        f"{search.starts:,}",
+    )
     out = k.sample(values, p)
     roots, stable = out["x"], out["stable"]
     events: list[Event] = []
-
-    for i, (pairs, lost, gained) in enumerate(_follow_branches(k, p, values, roots)):
+    followed = _follow_branches(k, p, values, roots)
+    for i, (pairs, lost, gained) in _counted(followed, "intervals", "scan: refining events"):
         ra, rb = roots[i], roots[i + 1]
         # folds: two equilibria vanish (or appear) together
         for side, idx, rows in (("lost", list(lost), ra), ("gained", list(gained), rb)):
@@ -434,6 +456,14 @@ def scan(
             )
     events.sort(key=lambda e: (e.value, e.type, str(e.branch)))
     return events
+
+
+def _counted(items: list, unit: str, desc: str):
+    """`enumerate(items)`, with the progress of the items done (`hosejax.progress`)."""
+    with Progress(len(items), unit, desc=desc) as bar:
+        for i, item in enumerate(items):
+            yield i, item
+            bar.update(1)
 
 
 def _residual_of(k: _Kernels, p, value, x):

@@ -218,13 +218,6 @@ trajectories: {t1: 0.5, saveat: {num: 3}, x0: {values: [0.0]}, xdot0: {values: [
         else:
             settings["n_segments_list"] = ()
             settings["scalings"] = ()
-        if (
-            settings["search"].method == "halton"
-            and max((settings["n_segments"], *settings["n_segments_list"])) - 1 > 44
-        ):
-            raise reader.error(
-                ("n_segments",), "halton starts support up to 45 segments; use search.method: grid"
-            )
         _check_starts(reader, settings)
         return settings
 

@@ -5,6 +5,7 @@ into the tube's structure and search."""
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -21,10 +22,8 @@ DEFAULTS = {
     "box": 12.0,
     "max_roots": 64,
 }
-#: Halton starts need one prime base per dof (`hosejax.numerics.roots`)
-MAX_HALTON_DOF = 44
-
 _ANALYZE: dict = {}  # compiled analyses, by structure and search
+LOGGER = logging.getLogger(__name__)
 
 
 class OptionError(UserError, ValueError):
@@ -47,8 +46,7 @@ def from_options(options):
     """The tube structure (`equations.MPoint`) and the `Search` the point options describe.
 
     Raises `OptionError` (a `UserError`) naming the flag to fix: a missing or too small segment count,
-    fewer than one start or root, a box that is not a positive number, or more dofs than the Halton
-    starts have bases for."""
+    fewer than one start or root, or a box that is not a positive number."""
     from hosejax.models.mpoint.equations import MPoint
     from hosejax.numerics.roots import Search
 
@@ -63,8 +61,6 @@ def from_options(options):
     box = float(o["box"])
     if not (math.isfinite(box) and box > 0):
         raise OptionError(f"--box must be a positive number (got {o['box']})")
-    if n - 1 > MAX_HALTON_DOF:
-        raise OptionError("--n-segments above 45 needs more Halton bases than hosejax has")
     if o["mu_closure"] not in ("uniform", "momentum"):
         raise OptionError(f"--mu-closure must be uniform or momentum (got {o['mu_closure']!r})")
     search = Search(box=box, starts=int(o["starts"]), max_roots=int(o["max_roots"]))
@@ -78,6 +74,12 @@ def _analyze(structure, search, p) -> dict:
     from hosejax.models.mpoint import equations as mpoint
 
     key = (structure, search)
+    LOGGER.info(
+        "m-point search: %s Newton starts in %d dofs%s",
+        f"{search.starts:,}",
+        structure.dof,
+        "" if key in _ANALYZE else " (compiling it first)",
+    )
     if key not in _ANALYZE:
         starts = jnp.asarray(search.start_points(structure.dof))
         _ANALYZE[key] = jax.jit(lambda q: mpoint.analyze(structure, q, starts, search))

@@ -106,8 +106,8 @@ def _check_starts(reader, settings) -> None:
                 ("search", "method"),
                 SizeError(
                     f"the grid method puts at least {per} starts on each of the {d:,} dofs, "
-                    f"{per}^{d:,} starts in all, more than the 2^64 hosejax allows; use fewer "
-                    "segments (the halton method takes up to 45)"
+                    f"{per}^{d:,} starts in all, more than the 2^64 hosejax allows; use "
+                    "search.method: halton (any number of dofs) or fewer segments"
                 ),
             )
     reader.check_memory(

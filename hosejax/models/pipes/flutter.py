@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hosejax.numerics import crossings as _crossings
+from hosejax.progress import Progress
 
 __all__ = ["Crossing", "crossings", "critical_flow"]
 
@@ -108,11 +109,14 @@ def crossings(
         args = (jnp.float64(tol), jnp.int32(token), shape)
         unstable, found = jax.device_get(_locate(jnp.asarray(us), *args))
         out = []
-        for i in found.index[: found.count]:
-            u, lam = jax.device_get(_refine(us[i], us[i + 1], unstable[i], *args))
-            omega = abs(float(lam.imag))
-            kind = "flutter" if omega > 1e-6 * (1.0 + abs(lam)) else "divergence"
-            out.append(Crossing(float(u), kind, omega, not bool(unstable[i])))
+        brackets = found.index[: found.count]
+        with Progress(len(brackets), "crossings", desc="flutter: refining crossings") as bar:
+            for i in brackets:
+                u, lam = jax.device_get(_refine(us[i], us[i + 1], unstable[i], *args))
+                omega = abs(float(lam.imag))
+                kind = "flutter" if omega > 1e-6 * (1.0 + abs(lam)) else "divergence"
+                out.append(Crossing(float(u), kind, omega, not bool(unstable[i])))
+                bar.update(1)
     finally:
         del _EIGS[token]
     return out

@@ -4,12 +4,16 @@ them with `hosejax.camera.synth`)."""
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from hosejax.errors import UserError
 from hosejax.models.pipes import articulated as ar
 
 __all__ = ["MotionError", "flapping_pipe"]
+
+LOGGER = logging.getLogger(__name__)
 
 
 class MotionError(UserError, ValueError):
@@ -54,6 +58,13 @@ def flapping_pipe(
     t = settle + dt * np.arange(int(n_frames), dtype=np.float64)
     ts = settle + (dt / fine) * np.arange(fine * (int(n_frames) - 1) + 1)
     y0 = jnp.concatenate([jnp.full(model.dof, amplitude0), jnp.zeros(model.dof)])
+    LOGGER.info(
+        "integrating the nonlinear motion at u = %g to t = %g (%g to settle, then %d frames)",
+        float(par.u),
+        float(ts[-1]),
+        settle,
+        int(n_frames),
+    )
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(lambda _t, y, a: ar.vector_field(model, _t, y, a)),
         diffrax.Tsit5(),

@@ -9,6 +9,7 @@ flags (`--joints`, `--e`, `--modes`)."""
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -202,6 +203,13 @@ def flapping(u: float, beta: float, gamma: float, joints: int) -> dict:
         raise OptionError(f"--joints must be at least 1, got {joints}")
     model = articulated.Articulated(int(joints))
     par = articulated.PipeParams(u, beta, gamma)
+    logging.getLogger(__name__).info(
+        "finding the flutter boundary of the %d-joint pipe (beta=%g, gamma=%g) below u = %g",
+        joints,
+        beta,
+        gamma,
+        max(2 * u, 1.0),
+    )
     eig = jax.jit(lambda w: articulated.eigenvalues(model, articulated.PipeParams(w, beta, gamma)))
     onset = critical_flow(lambda w: np.asarray(eig(w)), max(2 * u, 1.0), u_min=1e-9, num=200)
     if onset is None or u <= onset.u:

@@ -231,3 +231,21 @@ def test_a_closed_stdout_ends_quietly_with_141(swept, tmp_path, capsys):
     assert first.startswith(str(names[0]).encode())
     assert "Broken pipe" not in err and "Traceback" not in err and "BrokenPipeError" not in err
     assert err == ""
+
+
+@pytest.mark.parametrize(
+    ("unit", "desc", "counted"),
+    [
+        ("points", "sweep g", "points"),
+        ("lines along u0", "sweep g (along u0)", "lines"),
+        ("(n, scaling) cases", "sweep g (n, scaling)", "cases"),
+        ("parameter points", "sweep g", "parameter points"),
+    ],
+)
+def test_a_sweep_groups_progress_counts_its_items(unit, desc, counted):
+    """The line reads 'sweep folds (along u0): 3/8 lines (37.5%), ... lines/s', not a split unit."""
+    from types import SimpleNamespace
+
+    from hosejax.sweep.runner import _progress_names
+
+    assert _progress_names(SimpleNamespace(name="g", unit=unit)) == (desc, counted)

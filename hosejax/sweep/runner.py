@@ -281,8 +281,7 @@ def _run_tasks(
                 group.unit,
                 len(pending),
             )
-            unit, _, along = group.unit.partition(" ")  # "lines along u0": lines, rate in lines/s
-            desc = f"sweep {group.name}" + (f" ({along})" if along else "")
+            desc, unit = _progress_names(group)
             bar = Progress(todo, unit, desc=desc, label=label)
             t0 = time.perf_counter()
 
@@ -358,3 +357,15 @@ def _run_tasks(
         described,
         _describe_work(lay),
     )
+
+
+def _progress_names(group) -> tuple[str, str]:
+    """What a group's progress says: ("sweep folds (along u0)", "lines") for "lines along u0",
+    ("sweep refine (n, scaling)", "cases") for "(n, scaling) cases", ("sweep vi", "parameter points")."""
+    if " along " in group.unit:
+        unit, _, along = group.unit.partition(" ")
+        return f"sweep {group.name} ({along})", unit
+    if ")" in group.unit:  # "(n, scaling) cases": what is counted is the last word
+        head, _, unit = group.unit.rpartition(" ")
+        return f"sweep {group.name} {head}", unit
+    return f"sweep {group.name}", group.unit

@@ -2,7 +2,9 @@
 
 Each workload runs hosejax side by side with the tool a user would otherwise pick, on the same inputs in
 the same run, and reports rates and ratios. Results go to benchmarks/results/<name>.json (one JSON
-record per workload, with the machine and versions) and a table is printed.
+record per workload, with the machine and versions) and a table is printed. Every run then rewrites
+benchmarks/results/summary.md from all the records there: per workload, hosejax's fastest row, the
+fastest other tool, their ratio, the goal and whether it is met (`summary_table`).
 """
 
 from __future__ import annotations
@@ -48,6 +50,78 @@ def machine() -> dict:
     }
 
 
+#: the goals, per workload: ("ratio", x) hosejax at least x times the fastest other tool in the
+#: record; ("rate", r) hosejax at least r items per second (where the peer is a reference, not a goal)
+GOALS = {
+    "camera": ("ratio", 10.0),
+    "equilibria": ("rate", 1e7),
+    "koopman": ("ratio", 10.0),
+    "mpoint": ("ratio", 50.0),
+    "trajectories": ("ratio", 1.0),
+    "variational": ("ratio", 10.0),
+}
+
+
+def _headline(record: dict) -> dict | None:
+    """hosejax's fastest row and the fastest row of another tool in one record."""
+    rows = [r for r in record.get("rows", []) if r.get("rate")]
+    mine = [r for r in rows if "hosejax" in r["method"]]
+    theirs = [r for r in rows if "hosejax" not in r["method"]]
+    if not mine:
+        return None
+    best = max(mine, key=lambda r: r["rate"])
+    peer = max(theirs, key=lambda r: r["rate"]) if theirs else None
+    return {"best": best, "peer": peer}
+
+
+def summary_table(records: list[dict]) -> str:
+    """The markdown table of every workload's headline (see the module docstring)."""
+    lines = [
+        "| workload | hosejax | rate | fastest other tool | rate | ratio | goal | met |",
+        "|---|---|---:|---|---:|---:|---|---|",
+    ]
+    for record in sorted(records, key=lambda r: r["workload"]):
+        head = _headline(record)
+        if head is None:
+            continue
+        best, peer = head["best"], head["peer"]
+        ratio = best["rate"] / peer["rate"] if peer else None
+        kind, target = GOALS.get(record["workload"], (None, None))
+        if kind == "ratio" and ratio is not None:
+            goal, met = f"x{target:g} the other tool", "yes" if ratio >= target else "**no**"
+        elif kind == "rate":
+            goal, met = (
+                f"{target:.3g} {record['unit']}",
+                "yes" if best["rate"] >= target else "**no**",
+            )
+        else:
+            goal, met = "(none)", ""
+        unit = record.get("unit", "")
+        peer_rate = "" if peer is None else f"{peer['rate']:,.4g}"
+        lines.append(
+            f"| {record['workload']} | {best['method']} | {best['rate']:,.4g} {unit} | "
+            f"{peer['method'] if peer else '(none)'} | "
+            f"{peer_rate} | "
+            f"{'' if ratio is None else f'x{ratio:,.3g}'} | {goal} | {met} |"
+        )
+    dates = sorted({r["machine"]["date"][:10] for r in records if "machine" in r})
+    lines.append("")
+    lines.append(f"Measured {', '.join(dates)}; each row from benchmarks/results/<workload>.json.")
+    return "\n".join(lines) + "\n"
+
+
+def write_summary(out: Path) -> Path:
+    records = []
+    for path in sorted(out.glob("*.json")):
+        try:
+            records.append(json.loads(path.read_text()))
+        except (OSError, ValueError):
+            continue
+    target = out / "summary.md"
+    target.write_text("# Benchmark summary\n\n" + summary_table(records))
+    return target
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", choices=sorted(WORKLOADS), action="append")
@@ -70,6 +144,7 @@ def main(argv=None) -> int:
         for line in record.get("summary", []):
             print(f"  {line}")
         print(f"  (written to {out / (name + '.json')})")
+    print(f"\nsummary of every workload: {write_summary(out)}")
     return 0
 
 

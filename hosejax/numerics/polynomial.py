@@ -39,6 +39,8 @@ __all__ = [
     "quadratic_roots_unstacked",
     "cubic_roots",
     "cubic_roots_unstacked",
+    "cubic_roots_unstacked_fenced",
+    "fence",
     "cubic_discriminant",
     "cubic_double_root",
     "polyval3",
@@ -50,8 +52,9 @@ def _sign_nonneg(v):
     return jnp.where(v >= 0, 1.0, -1.0)
 
 
-def quadratic_roots_unstacked(a, b, c):
-    """(re1, im1, re2, im2) of a r^2 + b r + c = 0; see `quadratic_roots_real`."""
+def quadratic_roots_unstacked(a, b, c, flag=None):
+    """(re1, im1, re2, im2) of a r^2 + b r + c = 0; see `quadratic_roots_real`. `flag`: see `fence`
+    (for sweep kernels: the same values, computed once for the four outputs)."""
     a, b, c = (jnp.asarray(v, jnp.float64) for v in (a, b, c))
     disc = b * b - 4.0 * a * c
     real_case = disc >= 0
@@ -61,11 +64,12 @@ def quadratic_roots_unstacked(a, b, c):
     # real roots q/a and c/q; q = 0 only if b = 0 and ac = 0, i.e. the double root 0 when a != 0
     r_a = jnp.where(a_ok, q / safe_a, jnp.nan)
     r_b = jnp.where(q_ok, c / jnp.where(q_ok, q, 1.0), jnp.where(a_ok, 0.0, jnp.nan))
-    hi = jnp.where(jnp.isnan(r_a), r_b, jnp.where(jnp.isnan(r_b), r_a, jnp.maximum(r_a, r_b)))
-    lo = jnp.where(jnp.isnan(r_a) | jnp.isnan(r_b), jnp.nan, jnp.minimum(r_a, r_b))
     # complex pair (disc < 0 implies a != 0)
     pair_re = -b / (2.0 * safe_a)
     pair_im = jnp.sqrt(jnp.where(real_case, 0.0, -disc)) / (2.0 * jnp.abs(safe_a))
+    real_case, r_a, r_b, pair_re, pair_im = fence((real_case, r_a, r_b, pair_re, pair_im), flag)
+    hi = jnp.where(jnp.isnan(r_a), r_b, jnp.where(jnp.isnan(r_b), r_a, jnp.maximum(r_a, r_b)))
+    lo = jnp.where(jnp.isnan(r_a) | jnp.isnan(r_b), jnp.nan, jnp.minimum(r_a, r_b))
     return (
         jnp.where(real_case, hi, pair_re),
         jnp.where(real_case, 0.0, pair_im),
@@ -137,12 +141,39 @@ def _sort3_desc(x0, x1, x2):
     return x0, x1, x2
 
 
-def _cubic_nondegenerate(a3, a2, a1, a0):
+def fence(tree, flag):
+    """Store `tree` before it is used again, when `flag` is a runtime-true, unbatched predicate.
+
+    XLA's CPU fusion copies cheap-looking producers into each consumer, so under `vmap` a value used by
+    many later expressions (the roots of a cubic, a cosine) is recomputed in each of them. A conditional
+    on a value XLA cannot see at compile time is a boundary it does not fuse across
+    (`optimization_barrier` is not). The other branch adds 0.0 (so it cannot be merged with the first)
+    and is never taken for a true flag. `flag=None` turns the fence off. The values are unchanged.
+    """
+    if flag is None:
+        return tree
+    leaves, treedef = jax.tree.flatten(tree)
+    dtypes = [jnp.result_type(a) for a in leaves]
+    # integers and booleans go through as float64 (exactly): an output that is the same in both
+    # branches would be hoisted out of the conditional, and recomputed in every consumer again
+    floats = [
+        a if jnp.issubdtype(d, jnp.floating) else jnp.asarray(a, jnp.float64)
+        for a, d in zip(leaves, dtypes, strict=True)
+    ]
+    floats = jax.lax.cond(flag, lambda v: v, lambda v: [a + 0.0 for a in v], floats)
+    out = [
+        a if jnp.issubdtype(d, jnp.floating) else a.astype(d)
+        for a, d in zip(floats, dtypes, strict=True)
+    ]
+    return jax.tree.unflatten(treedef, out)
+
+
+def _cubic_nondegenerate(a3, a2, a1, a0, flag=None):
     """Sorted roots of a cubic with a3 != 0 (only used where a3 != 0), as scalars.
 
     Returns ((re0, re1, re2), (im0, im1, im2), three_real). Everything stays scalar per point: under
     `vmap` small stacked vectors cost layout shuffles that are several times slower on the CPU than the
-    arithmetic itself.
+    arithmetic itself. `flag`: see `fence` (stores the transcendental values and the polished roots).
     """
     a3s = jnp.where(a3 == 0, 1.0, a3)
     b, c, d = a2 / a3s, a1 / a3s, a0 / a3s
@@ -155,17 +186,24 @@ def _cubic_nondegenerate(a3, a2, a1, a0):
     p_neg = jnp.where(p < 0, p, -1.0)
     m = 2.0 * jnp.sqrt(-p_neg / 3.0)
     theta = jnp.arccos(jnp.clip(3.0 * q / (p_neg * m), -1.0, 1.0)) / 3.0
-    tri = [
-        jnp.where(p < 0, m * jnp.cos(theta - 2.0 * jnp.pi * k / 3.0), 0.0) - shift for k in range(3)
-    ]
-    r0, r1, r2 = _sort3_desc(*_newton_polish(b, c, d, tri, iterations=1))
-
+    # cos(theta - 2 pi k / 3) from one cosine: theta is in [0, pi/3], so sin(theta) = sqrt(1 - cos^2)
+    # (each float64 cos costs as much as ~10 multiplications on the CPU; the polish below absorbs
+    # the rounding, which near a double root is of the same order as that of theta itself)
+    cos_t = jnp.cos(theta)
+    half_sin = 0.5 * jnp.sqrt(3.0) * jnp.sqrt(jnp.maximum(1.0 - cos_t * cos_t, 0.0))
     # one real root: Cardano with the cancellation-free choice of cube root
     half_q = 0.5 * q
     rad = jnp.sqrt(jnp.maximum(half_q * half_q + p**3 / 27.0, 0.0))
     big = -_sign_nonneg(half_q) * jnp.cbrt(jnp.abs(half_q) + rad)
+    b, c, d, p, shift, m, cos_t, half_sin, big, three_real = fence(
+        (b, c, d, p, shift, m, cos_t, half_sin, big, three_real), flag
+    )
+
+    unit = (cos_t, -0.5 * cos_t + half_sin, -0.5 * cos_t - half_sin)
+    tri = [jnp.where(p < 0, m * u, 0.0) - shift for u in unit]
     small = jnp.where(big == 0, 0.0, -p / (3.0 * jnp.where(big == 0, 1.0, big)))
-    (real,) = _newton_polish(b, c, d, [big + small - shift], iterations=1)
+    *tri, real = fence(_newton_polish(b, c, d, [*tri, big + small - shift], iterations=1), flag)
+    r0, r1, r2 = _sort3_desc(*tri)
     # the pair from Vieta on the polished real root: sum -b - r, product -d / r (or c + r(b + r))
     pair_re = 0.5 * (-b - real)
     pair_prod = jnp.where(real != 0, -d / jnp.where(real != 0, real, 1.0), c + real * (b + real))
@@ -193,8 +231,18 @@ def cubic_roots_unstacked(a3, a2, a1, a0):
     r"""The roots of $a_3x^3 + a_2x^2 + a_1x + a_0$ as scalars: ((re0, re1, re2), (im0, im1, im2),
     (kind0, kind1, kind2)), by descending real part; see `cubic_roots`. This is the fast form for
     batched kernels (no small stacked vectors); `cubic_roots` stacks it."""
+    return _cubic_roots(a3, a2, a1, a0)
+
+
+def cubic_roots_unstacked_fenced(a3, a2, a1, a0, flag):
+    """`cubic_roots_unstacked` (the same values) with fusion fences (see `fence`) for sweep kernels:
+    `flag` is a runtime-true, unbatched boolean. Not differentiable (no implicit-function rule)."""
+    return _cubic_roots(a3, a2, a1, a0, flag)
+
+
+def _cubic_roots(a3, a2, a1, a0, flag=None):
     a3, a2, a1, a0 = (jnp.asarray(v, jnp.float64) for v in (a3, a2, a1, a0))
-    re3, im3, _ = _cubic_nondegenerate(a3, a2, a1, a0)
+    re3, im3, _ = _cubic_nondegenerate(a3, a2, a1, a0, flag)
     k3 = tuple(_kind(i) for i in im3)
 
     # degree 2 (a3 == 0): the quadratic's roots, then one absent root

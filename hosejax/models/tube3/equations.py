@@ -160,9 +160,16 @@ class Equilibria(NamedTuple):
         return self.kind == polynomial.REAL
 
 
-def equilibria_unstacked(p: Tube3Params):
-    """The four equilibria as tuples of scalars, (x, x_imag, kind), each a 4-tuple by branch."""
-    re, im, kind = polynomial.cubic_roots_unstacked(*cubic_coefficient_terms(p))
+def equilibria_unstacked(p: Tube3Params, fence=None):
+    """The four equilibria as tuples of scalars, (x, x_imag, kind), each a 4-tuple by branch.
+
+    `fence`: an optional runtime-true, unbatched boolean for sweep kernels (see `_fence`); with it the
+    roots are the same but not differentiable."""
+    coeffs = cubic_coefficient_terms(p)
+    if fence is None:
+        re, im, kind = polynomial.cubic_roots_unstacked(*coeffs)
+    else:
+        re, im, kind = polynomial.cubic_roots_unstacked_fenced(*coeffs, fence)
     zero = jnp.zeros_like(re[0])
     return (zero, *re), (zero, *im), (jnp.int8(polynomial.REAL), *kind)
 
@@ -199,30 +206,23 @@ def _fence(tree, flag):
     """Store `tree` before it is used again, when `flag` is a runtime-true, unbatched predicate.
 
     XLA's CPU fusion copies cheap-looking producers into each consumer, so under `vmap` the roots of
-    (3.45), used by every later expression, are recomputed many times over. A conditional on a value
-    XLA cannot see at compile time is a boundary it does not fuse across. The other branch adds 0.0
-    (so it cannot be merged with the first) and is never taken for valid parameters. `flag=None`
-    turns the fence off.
+    (3.45), used by every later expression, are recomputed many times over; see
+    `hosejax.numerics.polynomial.fence`. `flag=None` turns the fence off.
     """
-    if flag is None:
-        return tree
-
-    def same(v):
-        return jax.tree.map(lambda a: a + 0.0 if jnp.issubdtype(a.dtype, jnp.floating) else a, v)
-
-    return jax.lax.cond(flag, lambda v: v, same, tree)
+    return polynomial.fence(tree, flag)
 
 
-def branch_stability(x, x_imag, kind, p: Tube3Params) -> dict:
+def branch_stability(x, x_imag, kind, p: Tube3Params, fence=None) -> dict:
     """Linear stability (3.50) of one branch: coefficients (c2, c1, c0), the two roots and the flag.
 
     Written for one branch; `analyze` vmaps it over the four branches, `analyze_unstacked` unrolls it.
+    `fence`: see `_fence` (stores the coefficients and the roots once each).
     """
     del x_imag
     real = kind == polynomial.REAL
     # evaluate somewhere harmless for non-real branches
-    c = characteristic_coefficient_terms(residual, jnp.where(real, x, 0.0), p)
-    r1, i1, r2, i2 = polynomial.quadratic_roots_unstacked(*c)
+    c = _fence(characteristic_coefficient_terms(residual, jnp.where(real, x, 0.0), p), fence)
+    r1, i1, r2, i2 = _fence(polynomial.quadratic_roots_unstacked(*c, fence), fence)
 
     def only_real(v):
         return jnp.where(real, v, jnp.nan)
@@ -240,9 +240,11 @@ def analyze_unstacked(p: Tube3Params, fence=None) -> dict:
     """`analyze` as nested tuples of scalars (branch, then coefficient or mode): the fast form for
     batched kernels, where small stacked vectors cost more than the arithmetic. `fence`: an optional
     runtime-true, unbatched boolean (e.g. `fixed.h > 0` in a sweep kernel) that keeps XLA from
-    recomputing shared intermediate results (see `_fence`)."""
-    xs, ims, kinds = _fence(equilibria_unstacked(p), fence)
-    per_branch = [branch_stability(x, im, k, p) for x, im, k in zip(xs, ims, kinds, strict=True)]
+    recomputing shared intermediate results (see `_fence`); the values are the same."""
+    xs, ims, kinds = _fence(equilibria_unstacked(p, fence), fence)
+    per_branch = [
+        branch_stability(x, im, k, p, fence) for x, im, k in zip(xs, ims, kinds, strict=True)
+    ]
     out = {"x": xs, "x_imag": ims, "kind": kinds}
     for key in ("coeffs", "eig_re", "eig_im", "stable"):
         out[key] = tuple(b[key] for b in per_branch)

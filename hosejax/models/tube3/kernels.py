@@ -22,7 +22,7 @@ from hosejax.models.tube3 import events
 from hosejax.numerics import crossings
 from hosejax.numerics.polynomial import cubic_discriminant
 
-__all__ = ["make_grid_kernel", "make_fold_kernel"]
+__all__ = ["make_grid_kernel", "make_fold_kernel", "in_blocks", "BLOCK"]
 
 
 def make_grid_kernel(cfg) -> Callable:
@@ -36,12 +36,13 @@ def make_grid_kernel(cfg) -> Callable:
 
     def one(values, fixed):
         p = with_values(fixed, names, values)
+        fence = fixed.h > 0
         if with_stability:
             # the fence (a runtime-true, unbatched predicate) stops XLA from recomputing the roots
             # in every consumer; see tube3.analyze_unstacked
-            cols = tube3.analyze_unstacked(p, fence=fixed.h > 0)
+            cols = tube3.analyze_unstacked(p, fence=fence)
         else:
-            x, x_imag, kind = tube3.equilibria_unstacked(p)
+            x, x_imag, kind = tube3._fence(tube3.equilibria_unstacked(p, fence), fence)
             cols = {"x": x, "x_imag": x_imag, "kind": kind}
         out = {
             "x_eq": tuple(
@@ -53,7 +54,34 @@ def make_grid_kernel(cfg) -> Callable:
             out.update(eig_re=cols["eig_re"], eig_im=cols["eig_im"], stable=cols["stable"])
         return out
 
-    return jax.vmap(one, in_axes=(0, None))
+    return in_blocks(jax.vmap(one, in_axes=(0, None)))
+
+
+#: points per block of the grid kernel: the fenced intermediate columns of a block stay in the
+#: CPU's cache (measured on 2 cores: ~1.4x faster than whole 131,072-point shards; same values)
+BLOCK = 2048
+
+
+def in_blocks(kernel: Callable, block: int = BLOCK) -> Callable:
+    """`kernel(points (B, n), *rest)` run on blocks of `block` rows in turn (`lax.map`), the last one
+    padded by repeating its last row; the same values as one call on all rows."""
+
+    def run(points, *rest):
+        n = points.shape[0]
+        if n <= block:
+            return kernel(points, *rest)
+        count = -(-n // block)
+        pad = count * block - n
+        if pad:
+            points = jnp.concatenate(
+                [points, jnp.broadcast_to(points[-1:], (pad, *points.shape[1:]))]
+            )
+        out = jax.lax.map(
+            lambda rows: kernel(rows, *rest), points.reshape(count, block, *points.shape[1:])
+        )
+        return jax.tree.map(lambda a: a.reshape(count * block, *a.shape[2:])[:n], out)
+
+    return run
 
 
 def make_fold_kernel(cfg) -> Callable:

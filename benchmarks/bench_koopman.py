@@ -7,7 +7,10 @@ Compared in one run, on the same trials, with the same rank settings (a fixed ra
 hard threshold, and full rank):
 - hosejax `dmd_batch` (jit(vmap), one device) and `dmd_sharded` (the trials split over the CPU
   devices, a loop on each), projected (svd) DMD, results fetched to the host;
-- PyDMD `DMD(svd_rank=10 | 0 | -1).fit` in a Python loop (the same algorithm, Schmid 2010).
+- PyDMD `DMD(svd_rank=10 | 0 | -1).fit` in a Python loop (the same algorithm, Schmid 2010);
+and at rank 10 on 4096 trials (128 with --quick) the kernels alone and the whole `hosejax koopman`
+command (a fresh process reading a snapshot file and writing koopman.h5) vs reading the file and a
+PyDMD loop, one BLAS thread each.
 Each is timed with the BLAS library's default threads and, where threadpoolctl is installed, with one
 BLAS thread (both tools: batch parallelism then has the cores to itself). The eigenvalues of every
 trial are matched against PyDMD's.
@@ -53,13 +56,119 @@ def camera_trials(trials: int, points: int, m: int, seed: int = 0) -> np.ndarray
     return out
 
 
-def _best(fn, reps: int) -> float:
-    best = float("inf")
+def _times(fn, reps: int) -> list[float]:
+    out = []
     for _ in range(reps):
         t0 = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def _best(fn, reps: int) -> float:
+    """The median of `reps` runs (the machine is shared: medians, with the spread where reported)."""
+    return float(np.median(_times(fn, reps)))
+
+
+def _spread(ts) -> str:
+    return f"median {np.median(ts):.2f} s (min {min(ts):.2f}, max {max(ts):.2f}, {len(ts)} runs)"
+
+
+def write_snapshot_file(path, S, dt: float = 1.0):
+    """A snapshot file as `hosejax track` writes it, from (trials, 3N, m) matrices [x; y; z]."""
+    import types
+
+    from hosejax.camera.pipeline import Snapshots, write_snapshots
+
+    trials, n, m = S.shape
+    xyz = S.reshape(trials, 3, n // 3, m).transpose(0, 3, 2, 1).copy()  # (trial, frame, point, 3)
+    rows = 4  # the raw camera centrelines are not read by hosejax koopman
+    one = types.SimpleNamespace(left="left", right="right", rest_left="rest", rest_right="rest")
+    snaps = Snapshots(
+        xyz=xyz,
+        valid=np.ones(xyz.shape[:3], bool),
+        time=dt * np.arange(m),
+        centre_left=np.zeros((trials, m, rows)),
+        centre_right=np.zeros((trials, m, rows)),
+        rest_left=np.zeros((trials, rows)),
+        rest_right=np.zeros((trials, rows)),
+        threshold_left=np.zeros(trials),
+        threshold_right=np.zeros(trials),
+        arc_step=np.ones(trials),
+        trials=[one],  # the folder names only (one: 4096 of them exceed an HDF5 attribute)
+        dt=dt,
+        angle_deg=0.0,
+        scale=None,
+        units="px",
+    )
+    return write_snapshots(path, snaps, force=True)
+
+
+def command_run(quick: bool) -> dict:
+    """The whole `hosejax koopman --rank 10` command (a fresh process: start-up, reading the snapshot
+    file, compiling, the kernel, writing koopman.h5) vs the same file read with h5py and a PyDMD loop
+    (one BLAS thread); and the kernels alone on the same trials, in this process."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    from threadpoolctl import threadpool_limits
+
+    from hosejax.camera.pipeline import read_snapshots, snapshot_matrix
+
+    trials, reps = (128, 2) if quick else (4096, 3)
+    S = camera_trials(trials, 200, 69, seed=1)
+    settings = DMDSettings("svd", rank=10)
+    with tempfile.TemporaryDirectory() as tmp:
+        snap = write_snapshot_file(Path(tmp) / "snapshots.h5", S)
+        out = Path(tmp) / "koopman.h5"
+        hosejax = [sys.executable, "-m", "hosejax", "koopman", str(snap), "--rank", "10"]
+        hosejax += ["--out", str(out), "--force", "-q"]
+
+        def ours():
+            out.unlink(missing_ok=True)  # not timed: removing a 2.7 GB file takes seconds itself
+            t0 = time.perf_counter()
+            subprocess.run(hosejax, check=True, stdout=subprocess.DEVNULL, env=os.environ.copy())
+            return time.perf_counter() - t0
+
+        def theirs():
+            X = snapshot_matrix(read_snapshots(snap)["xyz"])
+            _pydmd_loop(X, 10)
+
+        t_cmd = [ours() for _ in range(reps)]
+        with threadpool_limits(limits=1, user_api="blas"):
+            t_py_cmd = _times(theirs, reps)
+            jax.tree.map(np.asarray, dmd_batch(S, settings))  # compile
+            t_kernel = _times(lambda: jax.tree.map(np.asarray, dmd_batch(S, settings)), reps)
+            t_py = _times(lambda: _pydmd_loop(S, 10), reps)
+    med = {
+        k: float(np.median(v))
+        for k, v in (("cmd", t_cmd), ("py_cmd", t_py_cmd), ("kernel", t_kernel), ("py", t_py))
+    }
+    rows = [
+        {
+            "method": f"{trials} trials, rank 10, 1 BLAS thread: {name}",
+            "rate": trials / med[k],
+            "seconds": med[k],
+            "ratio": med[ref] / med[k],
+            "note": _spread(ts),
+        }
+        for name, k, ref, ts in (
+            ("hosejax dmd_batch kernel", "kernel", "py", t_kernel),
+            ("PyDMD DMD loop", "py", "py", t_py),
+            ("hosejax koopman command (read, DMD, write koopman.h5)", "cmd", "py_cmd", t_cmd),
+            ("h5py read + PyDMD DMD loop", "py_cmd", "py_cmd", t_py_cmd),
+        )
+    ]
+    return {
+        "rows": rows,
+        "summary": [
+            f"{trials} trials of (600, 69), rank 10: kernel x{med['py'] / med['kernel']:.1f} "
+            f"(goal x10), whole command x{med['py_cmd'] / med['cmd']:.1f} (goal x4) vs a PyDMD loop"
+        ],
+    }
 
 
 def _pydmd_loop(S, svd_rank):
@@ -129,6 +238,8 @@ def run(quick: bool = False) -> dict:
         mine = [r for r in rows if r["method"].startswith(label) and "hosejax" in r["method"]]
         theirs = [r for r in rows if r["method"].startswith(label) and "PyDMD" in r["method"]]
         best[label] = max(r["rate"] for r in mine) / max(r["rate"] for r in theirs)
+    command = command_run(quick)
+    rows += command["rows"]
     return {
         "description": f"{trials} trials of ({n}, {m}) snapshot matrices, projected (svd) DMD",
         "unit": "trials/s",
@@ -138,7 +249,9 @@ def run(quick: bool = False) -> dict:
         "eigenvalue_agreement": agreement,
         "ranks": ranks,
         "summary": [
-            "ratio = PyDMD loop time / this row's time, same rank setting and BLAS threads",
+            "ratio = PyDMD loop time / this row's time, same rank setting and BLAS threads; "
+            "times are medians of repeated runs",
+            *command["summary"],
             "best hosejax vs best PyDMD: "
             + ", ".join(f"{k} x{v:.1f}" for k, v in best.items())
             + " (goal was x10)",

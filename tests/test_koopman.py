@@ -417,3 +417,66 @@ def test_settings_validation_messages():
         dmd(np.zeros((5, 1)), DMDSettings())
     with pytest.raises(ValueError, match="dt must be > 0"):
         warnings_for({}, -1.0)
+
+
+def _snapshot_file(path, xyz, valid, dt=0.5):
+    import types
+
+    from hosejax.camera.pipeline import Snapshots, write_snapshots
+
+    trials, frames = xyz.shape[:2]
+    one = types.SimpleNamespace(left="l", right="r", rest_left="a", rest_right="b")
+    return write_snapshots(
+        path,
+        Snapshots(
+            xyz=xyz,
+            valid=valid,
+            time=dt * np.arange(frames),
+            centre_left=np.zeros((trials, frames, 3)),
+            centre_right=np.zeros((trials, frames, 3)),
+            rest_left=np.zeros((trials, 3)),
+            rest_right=np.zeros((trials, 3)),
+            threshold_left=np.zeros(trials),
+            threshold_right=np.zeros(trials),
+            arc_step=np.ones(trials),
+            trials=[one] * trials,
+            dt=dt,
+            angle_deg=0.0,
+            scale=None,
+            units="px",
+        ),
+    )
+
+
+@pytest.mark.parametrize("lose_one", [False, True])
+def test_analyse_is_dmd_batch_of_the_kept_points(tmp_path, rng, lose_one):
+    """`hosejax koopman`'s analysis: the points tracked in every frame of every trial, stacked as
+    (5.25), through dmd_batch; the mean shape is their time average (no NaN left to skip)."""
+    from hosejax.camera.pipeline import snapshot_matrix
+    from hosejax.koopman.files import analyse
+
+    trials, frames, points = 3, 12, 9
+    xyz = rng.normal(size=(trials, frames, points, 3))
+    valid = np.ones((trials, frames, points), bool)
+    if lose_one:  # the last point is past the tube's end in two frames of trial 1
+        xyz[1, 4:6, -1] = np.nan
+        valid[1, 4:6, -1] = False
+    a = analyse(_snapshot_file(tmp_path / "s.h5", xyz, valid), SVD_FULL)
+    kept = points - lose_one
+    np.testing.assert_array_equal(a["points_kept"], np.arange(kept))
+    ref = _np(dmd_batch(snapshot_matrix(xyz[:, :, :kept]), SVD_FULL))
+    for key in ("eigenvalues", "modes", "amplitudes", "rank", "cond"):
+        np.testing.assert_array_equal(a[key], ref[key])
+    np.testing.assert_allclose(a["xyz_mean"], np.nanmean(xyz[:, :, :kept], axis=1), rtol=1e-14)
+    assert a["xyz_mean"].shape == (trials, kept, 3)
+
+
+def test_one_blas_thread_limits_every_blas_library():
+    import threadpoolctl
+
+    from hosejax.koopman.files import one_blas_thread
+
+    with one_blas_thread():
+        blas = [p for p in threadpoolctl.threadpool_info() if p["user_api"] == "blas"]
+        assert blas
+        assert all(p["num_threads"] == 1 for p in blas), blas

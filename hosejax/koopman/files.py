@@ -33,13 +33,14 @@ def analyse(snapshot_path: Path, settings: DMDSettings) -> dict:
     ntrial, nframe, npoint, _ = xyz.shape
     if nframe < 3:
         raise KoopmanError(f"{snapshot_path}: {nframe} frames; DMD needs at least 3")
-    keep = np.all(valid & np.all(np.isfinite(xyz), axis=-1), axis=(0, 1))  # (point,)
+    keep = np.all(valid, axis=(0, 1)) & np.all(np.isfinite(xyz), axis=(0, 1, 3))  # (point,)
     if keep.sum() < 2:
         raise KoopmanError(
             f"{snapshot_path}: only {int(keep.sum())} of {npoint} points are tracked in every frame; "
             "track fewer --points, or check the frames where the tube is lost"
         )
-    X = snapshot_matrix(xyz[:, :, keep, :])  # (trial, 3N, frame)
+    kept = xyz if keep.all() else xyz[:, :, keep, :]  # no copy when every point is kept
+    X = snapshot_matrix(kept)  # (trial, 3N, frame)
     LOGGER.info(
         "%s DMD of %d trial(s) in one batch: %s x %s snapshot matrices, truncation %s",
         settings.method,
@@ -48,7 +49,8 @@ def analyse(snapshot_path: Path, settings: DMDSettings) -> dict:
         f"{X.shape[2]:,}",
         settings.truncation,
     )
-    result = {k: np.asarray(v) for k, v in dmd_batch(X, settings).items()}
+    with one_blas_thread():  # the LAPACK calls run the batch on XLA's threads (see the function)
+        result = {k: np.asarray(v) for k, v in dmd_batch(X, settings).items()}
     freq = {k: np.asarray(v) for k, v in frequencies(result["eigenvalues"], snaps["dt"]).items()}
     mean = np.asarray(mean_mode(result["eigenvalues"]))
     warnings = []
@@ -64,9 +66,26 @@ def analyse(snapshot_path: Path, settings: DMDSettings) -> dict:
         "dt": snaps["dt"],
         "units": snaps["units"],
         "warnings": warnings,
-        "xyz_mean": np.nanmean(xyz[:, :, keep, :], axis=1),  # (trial, point, 3): the mean shape
+        # (trial, point, 3): the mean shape (the kept points are finite in every frame: no NaN)
+        "xyz_mean": np.mean(kept, axis=1),
         "source": str(snapshot_path),
     }
+
+
+def one_blas_thread():
+    """A context in which the BLAS/LAPACK libraries loaded in this process use one thread each.
+
+    jaxlib's CPU LAPACK kernels (QR, SVD, eig of the DMD) take their routines from scipy's OpenBLAS
+    and split a batch of trials over XLA's intra-op threads, one matrix per call. With OpenBLAS's
+    own threads on as well, every small call wakes its threads and the 2 x 2 threads fight over the
+    cores: measured on 512 trials of (600, 69) on 2 cores, the batched QR ran 26 times slower
+    (22 instead of 580 QRs/s), and `hosejax koopman` on 4096 trials took minutes instead of
+    seconds (threadpoolctl sets the limit).
+    """
+    import scipy.linalg  # noqa: F401 (loads the OpenBLAS jaxlib's LAPACK kernels use, to limit it too)
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def write_koopman(path: Path, a: dict, settings: DMDSettings, force: bool = False) -> Path:

@@ -108,7 +108,9 @@ FIRST_RELEASE = {
     "jax.sharding.Mesh": "0.4.30",
     "jax.sharding.NamedSharding": "0.4.30",
     "jax.sharding.PartitionSpec": "0.4.30",
+    "jax.tree.flatten": "0.4.30",
     "jax.tree.map": "0.4.30",
+    "jax.tree.unflatten": "0.4.30",
     "jax.tree_util.register_dataclass": "0.4.30",
     "jax.tree_util.register_dataclass(data_fields)": "0.4.30",
     "jax.tree_util.register_dataclass(meta_fields)": "0.4.30",
@@ -125,7 +127,7 @@ broadcast_shapes broadcast_to cbrt clip complex128 concatenate convolve cos cump
 diag diagonal diff exp eye finfo float64 floating full full_like imag inf int32 int8 interp
 iscomplexobj isfinite isnan issubdtype lexsort linalg.eig linalg.eigvals linalg.lstsq linalg.norm
 linalg.qr linalg.solve linalg.svd linspace log max maximum mean median min minimum nan nan_to_num
-ndim nonzero ones ones_like pad pi ravel real reshape round shape sin sqrt stack sum tril where
+ndim nonzero ones ones_like pad pi ravel real reshape result_type round shape sin sqrt stack sum tril where
 zeros zeros_like
 """
 FIRST_RELEASE.update({f"jax.numpy.{name}": "0.4.30" for name in NUMPY_0_4_30.split()})

@@ -310,3 +310,13 @@ def test_fit_from_stdin_json_matches_its_record(tmp_path):
     written = yaml.safe_load(out.read_text())
     assert rec["status"] == "converged" and rec["path"] == str(out)
     assert rec["fitted"]["xi"] == pytest.approx(float(written["fitted"]["xi"]), rel=1e-12)
+
+
+@pytest.mark.parametrize("value", ["-1e9", "-2e0", "-0.5", "-.25", "-1E-3"])
+def test_a_negative_number_is_a_flag_value_in_every_form(capsys, value):
+    """`--u0 -1e9` is the value -1e9 (argparse alone takes it for a flag), the same as `--u0=-1e9`."""
+    assert main(["point", "--u0", value, "--json"]) == 0
+    spaced = json.loads(capsys.readouterr().out)
+    assert main(["point", f"--u0={value}", "--json"]) == 0
+    assert spaced == json.loads(capsys.readouterr().out)
+    assert spaced["params"]["u0"] == float(value)

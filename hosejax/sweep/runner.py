@@ -206,8 +206,11 @@ def _run_locked(cfg, out, lay, devices, described, resume, force, progress, log)
     return _compute(cfg, writer, lay, devices, described, progress, out, distributed=False)
 
 
-def _compute(cfg, writer, lay, devices, described, progress, out, distributed, label=""):
-    """Compute the chunks `writer` lacks on these devices; Ctrl-C / SIGTERM between chunks."""
+def _compute(
+    cfg, writer, lay, devices, described, progress, out, distributed, label="", resume=None
+):
+    """Compute the chunks `writer` lacks on these devices; Ctrl-C / SIGTERM between chunks.
+    `resume`: what an interrupted run tells the user to run (default: the sweep's --resume)."""
     with _stop_between_chunks() as stop_request:
         return _run_tasks(
             cfg,
@@ -218,7 +221,7 @@ def _compute(cfg, writer, lay, devices, described, progress, out, distributed, l
             described,
             stop_request,
             progress,
-            _resume_command(cfg, out, distributed),
+            resume or _resume_command(cfg, out, distributed),
             label,
         )
 

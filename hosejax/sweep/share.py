@@ -33,7 +33,6 @@ import h5py
 import jax
 import numpy as np
 
-from hosejax import devices as hdev
 from hosejax import locking
 from hosejax.spec import SweepConfig
 from hosejax.sweep.lifecycle import (
@@ -137,7 +136,7 @@ def run_share(
 
 
 def _run_share_locked(cfg, out, part, index, count, resume, force, progress, devices, log):
-    from hosejax.sweep.runner import _describe_devices, _run_tasks, _stop_between_chunks
+    from hosejax.sweep.runner import _compute, _describe_devices
 
     me = f"share {index} of {count}"
     again = _command(cfg.path, out, cfg.output, f"--share {index}/{count}")
@@ -190,19 +189,18 @@ def _run_share_locked(cfg, out, part, index, count, resume, force, progress, dev
         writer.close()
         summary = SweepSummary(part, "share", cfg.size, 0, 0, 0.0, 0.0, 0.0, described)
     else:
-        with _stop_between_chunks() as stop_request:
-            summary = _run_tasks(
-                cfg,
-                writer,
-                lay,
-                hdev.batch_mesh(devices),
-                len(devices),
-                described,
-                stop_request,
-                progress,
-                f"run: {again} --resume",
-                label=f"[{index}/{count}] ",
-            )
+        summary = _compute(
+            cfg,
+            writer,
+            lay,
+            devices,
+            described,
+            progress,
+            out,
+            distributed=False,
+            label=f"[{index}/{count}] ",
+            resume=f"run: {again} --resume",
+        )
     return dataclasses.replace(
         summary, path=out, status="share", part=part, processes=count, work=_describe_work(lay)
     )

@@ -4,6 +4,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.hosejax-installed
+BENCH_STAMP := $(VENV)/.hosejax-bench-installed
 
 CONFIGS := $(sort $(wildcard configs/fig1_*.yaml)) $(sort $(wildcard configs/fig3_*.yaml)) configs/surface4d.yaml \
            configs/mpoint_refinement.yaml configs/flutter_map.yaml \
@@ -20,10 +21,12 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	touch $(STAMP)
 
 ## The main job: every figure config -> sweeps/<name>.h5 -> sweeps/<name>*.png (a few minutes on 2 cores).
-## One header line per step ([3/50] sweep configs/fig1_3.yaml), then the command's own report on
-## stdout; progress on stderr (a bar on a terminal that vanishes when the step ends, in a log a line
-## every 30 s of a longer step: HOSEJAX_PROGRESS_INTERVAL=SECONDS to change it).
-## A step is `hosejax` and its arguments, with | for the spaces (make splits the list on spaces).
+## The steps run in one process (`hosejax batch`: JAX starts once, shared programs compile once).
+## One header line per step on stderr ([3/50] sweep configs/fig1_3.yaml), the command's own report on
+## stdout, progress on stderr (a bar on a terminal that vanishes when the step ends, in a log a line
+## every 30 s of a longer step: HOSEJAX_PROGRESS_INTERVAL=SECONDS to change it), and at the end each
+## step's time and compile time.
+## A step is a hosejax command and its arguments, with | for the spaces (make splits the list on spaces).
 SYNTHETIC := sweeps/synthetic
 FLAPPING  := sweeps/flapping
 STEPS := $(foreach config,$(CONFIGS),sweep|$(config)|--force plot|sweeps/$(basename $(notdir $(config))).h5) \
@@ -40,20 +43,21 @@ STEPS := $(foreach config,$(CONFIGS),sweep|$(config)|--force plot|sweeps/$(basen
 # equilibria); §5: a synthetic stereo experiment with known motion, tracked and analysed, and the
 # flapping pipe past its flutter boundary, filmed, tracked and analysed (the README's walk-throughs)
 run: $(STAMP)
-	@n=$(words $(STEPS)); i=0; \
-	for step in $(foreach step,$(STEPS),'$(step)'); do \
-	  i=$$((i + 1)); args=$$(printf '%s' "$$step" | tr '|' ' '); \
-	  echo "[$$i/$$n] $${args% --force}"; \
-	  $(BIN)/hosejax $$args || exit $$?; \
-	done
+	@printf '%s\n' $(foreach step,$(STEPS),'$(step)') | tr '|' ' ' | $(BIN)/hosejax batch -
 	@echo "done: results (.h5) and figures (.png) are in sweeps/"
 
-## The test suite (float64 everywhere; a few minutes on 2 cores).
+## The test suite (float64 everywhere), one worker per core (pytest-xdist; a test file stays on one
+## worker, so the programs its tests share compile once).
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto --dist loadfile
 
-## Benchmarks: hosejax side by side with numpy/scipy; JSON records in benchmarks/results/.
-bench: $(STAMP)
+$(BENCH_STAMP): $(STAMP)
+	$(BIN)/python -m pip install -e '.[test,bench]'
+	touch $(BENCH_STAMP)
+
+## Benchmarks: hosejax side by side with the tools a user would pick instead (numpy, scipy, PyDMD,
+## a numba-compiled peer); JSON records and summary.md in benchmarks/results/.
+bench: $(BENCH_STAMP)
 	$(BIN)/python benchmarks/run.py
 
 ## The documentation site (MkDocs, offline): docs/ -> site/; open site/index.html.

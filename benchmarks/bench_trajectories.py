@@ -1,26 +1,39 @@
-"""Trajectory ensembles of the 3-point tube: >= 10^4 solves of (3.38), rtol = atol = 1e-6.
+"""Trajectory ensembles of the 3-point tube: 200,000 solves of (3.38), tau in [0, 5], 101 saved times,
+rtol = atol = 1e-6, Dormand-Prince 5(4), the singular stops included.
 
-The ensemble is a (u0, xi) grid times a set of initial conditions; a few run into the singular point
-and stop early (status 2), the rest run to t1. Compared on the same problems in one run:
-- hosejax: the sweep engine's trajectory kernel (diffrax Tsit5 under vmap, one compile), sharded over
-  1 and over 2 CPU devices, results fetched to the host;
+The ensemble is a (u0, xi) grid times a grid of initial conditions (x0, xdot0); about one in six runs
+into the singular point and stops early (status 2), the rest run to t1. Compared on the same problems
+in one run (`--quick`: 2,000 of them):
+- hosejax: the whole `hosejax sweep` command (a fresh process: start-up, tracing, XLA compile with the
+  persistent compile cache off, the solves on 2 CPU devices, the HDF5 result written); the headline row.
+  The kernel alone (compiled, inputs on the devices, results fetched) and the command with its compile
+  cache warm (hosejax's default on a repeated sweep) are reported in that row and in the summary;
+- the peer: a compiled per-trajectory Dormand-Prince in numba with 2 threads over the trajectories
+  (`peer_dopri_numba`, the same error control, dense output and stop rules), timed after its compile
+  (its compile time reported separately), and checked against hosejax's result file: max |dx| over the
+  saved samples, statuses equal;
 - scipy.integrate.solve_ivp (RK45, the same tolerances and output times) in a Python loop, timed on a
-  random subset of the same problems, and checked against hosejax there.
+  random subset of the trajectories that run to t1 (scipy has no stop rules).
 """
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
-import jax
-import jax.numpy as jnp
 import numpy as np
+import yaml
 from scipy.integrate import solve_ivp
 
-from hosejax.models import MODELS
-from hosejax.models.tube3.params import Tube3Params
-from hosejax.sweep import runner, tasks
-from hosejax.sweep.config import parse_config
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import peer_dopri_numba as peer  # noqa: E402
 
 TEXT = """\
 name: bench_traj
@@ -31,84 +44,177 @@ grid:
 compute: [trajectories]
 trajectories:
   t1: 5.0
-  saveat: {{num: 51}}
+  saveat: {{num: 101}}
   x0: {{start: -1.5, stop: 9.0, num: {n_x}}}
   xdot0: {{start: -4.0, stop: 4.0, num: {n_v}}}
   rtol: 1e-6
   atol: 1e-6
+  solver: Dopri5
   chunk: {chunk}
 """
 
+FULL = dict(n_u=20, n_xi=10, n_x=25, n_v=40, chunk=50000)  # 200,000 trajectories
+QUICK = dict(n_u=5, n_xi=4, n_x=10, n_v=10, chunk=2000)  # 2,000
+
+
+def _sweep_command(config: Path, out: Path) -> list[str]:
+    return [
+        sys.executable,
+        "-m",
+        "hosejax",
+        "sweep",
+        str(config),
+        "--out",
+        str(out),
+        "--force",
+        "--json",
+        "-q",
+    ]
+
+
+def _run_sweep(config: Path, out: Path, cache: str) -> tuple[float, dict]:
+    """Wall seconds of one whole `hosejax sweep` process, and its JSON summary."""
+    env = {**os.environ, "HOSEJAX_CACHE_DIR": cache}
+    t0 = time.perf_counter()
+    done = subprocess.run(
+        _sweep_command(config, out), env=env, capture_output=True, text=True, check=True
+    )
+    seconds = time.perf_counter() - t0
+    return seconds, json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _kernel(cfg_text: str) -> dict:
+    """The sweep's trajectory kernel alone, in this process: compile, then the best of 2 runs."""
+    import jax
+
+    from hosejax.sweep import runner, tasks
+    from hosejax.sweep.config import parse_config
+
+    cfg = parse_config(cfg_text)
+    (group,) = tasks.groups(cfg)
+    gk = tasks.group_kernel(cfg, group)
+    rows_all = gk.inputs(0, group.size)
+    devices = jax.local_devices()
+    mesh = runner.hdev.batch_mesh(devices)
+    batch = -(-group.per_task // len(devices)) * len(devices)
+    import jax.numpy as jnp
+
+    run_kernel, compile_s, shardings = runner._compile(
+        gk.fn, mesh, (jnp.zeros((batch, rows_all.shape[1])), *gk.statics), {0}
+    )
+
+    def all_tasks():
+        for k in range(group.n_tasks):
+            a, b = group.task_range(k)
+            block = runner._padded(rows_all[a:b], batch)
+            out = run_kernel(jax.device_put(block, shardings[0]), *gk.statics)
+            np.asarray(out["traj_x"])
+            np.asarray(out["traj_status"])
+
+    best = float("inf")
+    for _ in range(2):
+        t0 = time.perf_counter()
+        all_tasks()
+        best = min(best, time.perf_counter() - t0)
+    return {"seconds": best, "compile_s": compile_s, "devices": len(devices)}
+
+
+def _peer_compile_seconds(cache: Path) -> float:
+    """Seconds numba takes to compile the peer from scratch (a fresh process, an empty cache)."""
+    code = (
+        "import sys, time; sys.path.insert(0, sys.argv[1]); import peer_dopri_numba as p; "
+        "t = time.perf_counter(); p.compile_peer(); print(time.perf_counter() - t)"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+    done = subprocess.run(
+        [sys.executable, "-c", code, str(HERE)], env=env, capture_output=True, text=True, check=True
+    )
+    return float(done.stdout.strip().splitlines()[-1])
+
 
 def run(quick: bool = False) -> dict:
-    sizes = (
-        dict(n_u=5, n_xi=4, n_x=5, n_v=5, chunk=500)
-        if quick
-        else dict(n_u=10, n_xi=10, n_x=10, n_v=10, chunk=1000)
-    )
-    cfg = parse_config(TEXT.format(**sizes))
-    (group,) = tasks.groups(cfg)
-    n = group.size
-    gk = tasks.group_kernel(cfg, group)
-    rows_all = gk.inputs(0, n)
+    sizes = QUICK if quick else FULL
+    cfg_text = TEXT.format(**sizes)
+    config = yaml.safe_load(cfg_text)
+    x0, v0, g, ts, settings = peer.ensemble(config)
+    n = len(x0)
     rows = []
-    results = {}
-    for ndev in (1, 2):
-        devices = jax.local_devices()[:ndev]
-        if len(devices) < ndev:
-            continue
-        mesh = runner.hdev.batch_mesh(devices)
-        batch = -(-group.per_task // ndev) * ndev
-        run_kernel, compile_s, shardings = runner._compile(
-            gk.fn, mesh, (jnp.zeros((batch, rows_all.shape[1])), *gk.statics), {0}
-        )
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        cfg_path = tmp / "bench_traj.yaml"
+        cfg_path.write_text(cfg_text)
+        out = tmp / "bench_traj.h5"
 
-        def all_tasks(run_kernel=run_kernel, shardings=shardings, batch=batch):
-            outs = []
-            for k in range(group.n_tasks):
-                a, b = group.task_range(k)
-                block = runner._padded(rows_all[a:b], batch)
-                outs.append((a, b, run_kernel(jax.device_put(block, shardings[0]), *gk.statics)))
-            return {
-                name: np.concatenate([np.asarray(o[name])[: b - a] for a, b, o in outs])
-                for name in ("traj_x", "traj_status")
-            }
+        # (a) hosejax: the whole command, no compile cache (compile included) ...
+        cold_s, summary = _run_sweep(cfg_path, out, "off")
+        # ... and with its compile cache warm (a repeated sweep: the second of two runs)
+        cache = str(tmp / "xla-cache")
+        _run_sweep(cfg_path, out, cache)
+        warm_s, _ = _run_sweep(cfg_path, out, cache)
+        import h5py
 
-        all_tasks()
-        best = float("inf")
+        with h5py.File(out) as f:
+            hx = f["traj_x"][...].reshape(n, -1)
+            hs = f["traj_status"][...].reshape(n)
+        kernel = _kernel(cfg_text)
+
+        # (b) the numba peer, after its compile: its compile timed in a fresh process with an empty
+        # numba cache (here `compile_peer` may only load the machine code from numba's cache)
+        peer_compile_s = _peer_compile_seconds(tmp / "numba-cache")
+        peer.compile_peer(threads=2)
+        peer_s = float("inf")
         for _ in range(2):
             t0 = time.perf_counter()
-            out = all_tasks()
-            best = min(best, time.perf_counter() - t0)
-        results[ndev] = out
-        rows.append(
-            {
-                "method": f"hosejax diffrax Tsit5 ensemble, {ndev} device{'s' if ndev > 1 else ''}",
-                "rate": n / best,
-                "seconds": best,
-                "compile_s": compile_s,
-            }
-        )
-    status = results[1]["traj_status"]
-    counts = {int(c): int((status == c).sum()) for c in np.unique(status)}
+            theirs = peer.solve(x0, v0, g, ts, threads=2, **settings)
+            peer_s = min(peer_s, time.perf_counter() - t0)
 
-    # scipy on a random subset of the same problems (of those that ran to t1: scipy has no stop events)
+    rows.append(
+        {
+            "method": "hosejax sweep, the whole command (start-up, compile, 2 CPU devices, HDF5 written)",
+            "rate": n / cold_s,
+            "seconds": cold_s,
+            "compile_s": summary["compile_s"],
+            "kernel_seconds": kernel["seconds"],
+            "kernel_rate": n / kernel["seconds"],
+            "warm_cache_seconds": warm_s,
+            "note": f"kernel alone {n / kernel['seconds']:,.0f} solves/s; "
+            f"with the compile cache warm {n / warm_s:,.0f} solves/s",
+        }
+    )
+    rows.append(
+        {
+            "method": "numba Dormand-Prince per trajectory, prange over 2 threads (after its compile)",
+            "rate": n / peer_s,
+            "seconds": peer_s,
+            "compile_s": peer_compile_s,
+            "note": f"compile {peer_compile_s:.1f} s (not counted)",
+        }
+    )
+
+    # agreement hosejax vs the peer (the same method and error control: equal to rounding, step for
+    # step, except where a rounding-level difference flips a step decision)
+    both = np.isfinite(hx) & np.isfinite(theirs["x"])
+    max_dx = float(np.max(np.abs(hx - theirs["x"]), where=both, initial=0.0))
+    same_status = float(np.mean(hs == theirs["status"]))
+    same_nan = float(np.mean(np.isnan(hx) == np.isnan(theirs["x"])))
+
+    # (c) scipy on a random subset of those that ran to t1
     rng = np.random.default_rng(1)
-    ok = np.flatnonzero(status == 0)
+    ok = np.flatnonzero(hs == 0)
     subset = rng.choice(ok, size=min(len(ok), 300 if quick else 2000), replace=False)
-    names = cfg.axis_names
-    ts = cfg.trajectories.saveat
-    fixed = MODELS[cfg.model].fixed_params(cfg).to_dict()
     t0 = time.perf_counter()
     errs = []
     for i in subset:
-        row = rows_all[i]
-        p = Tube3Params(**{**fixed, **{nm: row[j] for j, nm in enumerate(names)}})
-        consts = _numpy_field(p)
         sol = solve_ivp(
-            consts, (0.0, 5.0), row[-2:], method="RK45", rtol=1e-6, atol=1e-6, t_eval=ts
+            _numpy_field(g[i]),
+            (0.0, 5.0),
+            [x0[i], v0[i]],
+            method="RK45",
+            rtol=1e-6,
+            atol=1e-6,
+            t_eval=ts,
         )
-        errs.append(np.max(np.abs(sol.y[0] - results[1]["traj_x"][i])))
+        errs.append(np.max(np.abs(sol.y[0] - hx[i])))
     dt_scipy = time.perf_counter() - t0
     scipy_rate = len(subset) / dt_scipy
     rows.append(
@@ -121,39 +227,40 @@ def run(quick: bool = False) -> dict:
     )
     for row in rows:
         row["ratio"] = row["rate"] / scipy_rate
-    best_hosejax = max(r["rate"] for r in rows[:-1])
-    one = rows[0]["rate"]
-    two = rows[1]["rate"] if len(rows) > 2 else one
+    counts = {int(c): int((hs == c).sum()) for c in np.unique(hs)}
+    whole, numba_row = rows[0], rows[1]
     return {
-        "description": f"{n:,} trajectories of (3.38), t in [0, 5], rtol = atol = 1e-6",
+        "description": f"{n:,} trajectories of (3.38), t in [0, 5], 101 saved times, "
+        "rtol = atol = 1e-6, Dormand-Prince 5(4)",
         "unit": "solves/s",
         "solves": n,
         "rows": rows,
         "summary": [
-            f"hosejax vs the scipy loop: x{best_hosejax / scipy_rate:,.0f}; 2 devices vs 1: x{two / one:.2f}",
-            f"vs the ~2.6e5 solves/s of a compiled per-trajectory Dormand-Prince on these cores: "
-            f"x{best_hosejax / 2.6e5:.2f} (a vmapped adaptive solve steps all trajectories in lockstep, "
-            "as many steps as the slowest one, and diffrax's per-step bookkeeping costs far more than "
-            "the 2-state right-hand side)",
+            f"hosejax's whole command vs the numba peer after its compile: "
+            f"x{whole['rate'] / numba_row['rate']:.2f} ({whole['seconds']:.1f} s, of which XLA compile "
+            f"{whole['compile_s']:.1f} s, vs {numba_row['seconds']:.1f} s; the peer's compile "
+            f"{numba_row['compile_s']:.1f} s not counted)",
+            f"with its compile cache warm (a repeated sweep): {warm_s:.1f} s, "
+            f"x{(n / warm_s) / numba_row['rate']:.2f} the peer",
+            f"kernel alone ({kernel['devices']} CPU devices): {n / kernel['seconds']:,.0f} solves/s, "
+            f"x{(n / kernel['seconds']) / numba_row['rate']:.2f} the peer",
+            f"agreement with the peer: max |dx| = {max_dx:.1e} over the saved samples, statuses equal "
+            f"for {same_status:.2%}, NaN samples (after a stop) equal for {same_nan:.2%}",
             f"agreement with scipy (RK45 at the same tolerances): max |dx| = {max(errs):.1e}",
             f"statuses of the {n:,} trajectories: {counts} (0 ok, 2 singular: stopped early)",
         ],
     }
 
 
-def _numpy_field(p: Tube3Params):
-    """(3.38) as a plain numpy right-hand side for scipy (the same equations, no JAX in the loop)."""
-    h, T, mu0, rho, F1, alpha, beta, xi, u0 = (
-        float(getattr(p, k)) for k in ("h", "T", "mu0", "rho", "F1", "alpha", "beta", "xi", "u0")
-    )
-    A, Z, V0 = alpha / (rho * F1), h * h / F1, u0 * T / h
-    P, M0 = xi * T * T / (rho * h * h * F1), mu0 * beta * T * T / (rho * F1)
-    bZ = beta * Z
+def _numpy_field(gi):
+    """(3.38) as a plain numpy right-hand side for scipy (the same equations as
+    `tube3.equations.residual`, from the groups A, βZ, V0, P, M0)."""
+    A, bZ, V0, P, M0 = (float(v) for v in gi)
 
     def f(t, y):
         x, v = y
-        ratio = 1 - 0.5 * bZ * x * x
-        v1 = V0 * ratio + bZ * x * v
+        ratio = 1 - 0.5 * bZ * x * x  # (3.14)
+        v1 = V0 * ratio + bZ * x * v  # (3.39)
         rest = (
             (bZ + 0.5 * A + 0.5) * v * v
             - bZ * V0 * x * v
@@ -165,6 +272,6 @@ def _numpy_field(p: Tube3Params):
             + 0.5 * V0 * V0 * bZ * x * (1 + x) ** 3
             - M0 * x
         )
-        return [v, -rest / (A + 1 + bZ * x)]
+        return [v, -rest / (A + 1 + bZ * x)]  # (3.38)
 
     return f

@@ -4,7 +4,8 @@ Each workload runs hosejax side by side with the tool a user would otherwise pic
 the same run, and reports rates and ratios. Results go to benchmarks/results/<name>.json (one JSON
 record per workload, with the machine and versions) and a table is printed. Every run then rewrites
 benchmarks/results/summary.md from all the records there: per workload, hosejax's fastest row, the
-fastest other tool, their ratio, the goal and whether it is met (`summary_table`).
+fastest other tool, their ratio, the goal and whether it is met (`summary_table`); the same table goes
+into docs/performance.md (between its bench-summary markers), to be committed with the code it measured.
 """
 
 from __future__ import annotations
@@ -110,15 +111,30 @@ def summary_table(records: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_summary(out: Path) -> Path:
+#: the docs page that shows the summary table, between these two lines (rewritten by every run)
+DOCS_PAGE = HERE.parent / "docs" / "performance.md"
+DOCS_MARKERS = ("<!-- bench-summary:start -->", "<!-- bench-summary:end -->")
+
+
+def write_summary(out: Path, docs_page: Path | None = DOCS_PAGE) -> Path:
+    """benchmarks/results/summary.md from every record in `out`, and the same table in the docs'
+    performance page (between `DOCS_MARKERS`; the page is left alone without them)."""
     records = []
     for path in sorted(out.glob("*.json")):
         try:
             records.append(json.loads(path.read_text()))
         except (OSError, ValueError):
             continue
+    table = summary_table(records)
     target = out / "summary.md"
-    target.write_text("# Benchmark summary\n\n" + summary_table(records))
+    target.write_text("# Benchmark summary\n\n" + table)
+    if docs_page is not None and docs_page.is_file():
+        text = docs_page.read_text()
+        start, end = DOCS_MARKERS
+        if start in text and end in text.split(start, 1)[1]:
+            head, rest = text.split(start, 1)
+            tail = rest.split(end, 1)[1]
+            docs_page.write_text(f"{head}{start}\n{table}{end}{tail}")
     return target
 
 

@@ -183,3 +183,55 @@ def test_vmapped_over_a_batch_equals_each_item_and_compiles_once():
         if np.min(np.diff(roots)) > samples[1] - samples[0]:
             assert n == 3
             np.testing.assert_allclose(found[:3], roots, rtol=0, atol=1e-14)
+
+
+# ---- the Illinois method on values ---------------------------------------------------------------
+
+ILLINOIS_CASES = [
+    # (g, lo, hi, the change of side, as a closed form)
+    (lambda v: jnp.exp(v) - 2.0, 0.0, 1.0, np.log(2.0)),  # convex: plain regula falsi stalls
+    (lambda v: 2.0 - jnp.exp(v), 0.0, 1.0, np.log(2.0)),  # falling
+    (lambda v: jnp.tanh(50.0 * (v - 0.777)), 0.0, 1.0, 0.777),  # steep
+    (jnp.sin, 3.0, 3.5, np.pi),
+    (lambda v: v**5 - 30.0, 1.0, 10.0, 30.0**0.2),
+    (cubic, 0.1, 0.3, 0.2),
+]
+
+
+@pytest.mark.parametrize("case", range(len(ILLINOIS_CASES)))
+def test_illinois_finds_a_simple_root_to_a_few_ulp_in_far_fewer_steps_than_bisection(case):
+    g, lo0, hi0, root = ILLINOIS_CASES[case]
+    lo, hi, steps = jax.jit(lambda a, b: cx.illinois(g, a, b, g(a), g(b)))(lo0, hi0)
+    lo, hi = float(lo), float(hi)
+    # the invariant of bisection: lo keeps the side of lo0, hi the other
+    assert (float(g(lo)) > 0) == (float(g(lo0)) > 0) != (float(g(hi)) > 0)
+    assert abs(hi - lo) <= 4 * np.finfo(float).eps * max(abs(lo), abs(hi))
+    assert abs(float(cx.midpoint(lo, hi)) - root) <= 4 * np.spacing(root)
+    # bisection to one ulp takes ~ log2((hi0 - lo0) / ulp) >= 50 evaluations here
+    assert int(steps) <= 20
+
+
+def test_illinois_keeps_bisections_guarantee_at_a_kink_and_a_triple_root():
+    """Where the chord is no help (a slope ratio of 1e9 across the change, a triple root) the bracket
+    still halves at least every third step: 120 steps give 40 halvings at least."""
+    for g, root in (
+        (lambda v: jnp.where(v > 0.3, 1e-9 * (v - 0.3), 5.0 * (v - 0.3)), 0.3),
+        (lambda v: (v - 0.3) ** 3, 0.3),
+    ):
+        lo, hi, _ = cx.illinois(g, 0.0, 1.0, g(0.0), g(1.0), iterations=120)
+        assert float(hi - lo) <= 2.0**-40
+        assert float(lo) <= root <= float(hi) or abs(float(cx.midpoint(lo, hi)) - root) < 1e-15
+
+
+def test_illinois_on_an_empty_bracket_takes_no_step_and_vmaps():
+    """An empty bracket (an unused slot of a batch) costs nothing; a batch equals its items."""
+    g = lambda v: jnp.exp(v) - 2.0  # noqa: E731
+    lo, hi, steps = cx.illinois(g, 0.5, 0.5, g(0.5), g(0.5))
+    assert int(steps) == 0 and float(lo) == float(hi) == 0.5
+    los = jnp.array([0.0, 0.2, 0.6])
+    his = jnp.array([1.0, 0.9, 0.6])
+    batch = jax.vmap(lambda a, b: cx.illinois(g, a, b, g(a), g(b)))(los, his)
+    for i in range(3):
+        one = cx.illinois(g, los[i], his[i], g(los[i]), g(his[i]))
+        for x, y in zip(batch, one, strict=True):
+            assert float(x[i]) == float(y)

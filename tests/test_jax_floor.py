@@ -93,6 +93,10 @@ FIRST_RELEASE = {
     "jax.lax.custom_root": "0.4.30",
     "jax.lax.fori_loop": "0.4.30",
     "jax.lax.map": "0.4.30",
+    "jax.custom_batching.custom_vmap": "0.4.30",  # jax/custom_batching.py imports it in 0.4.30
+    "jax.tree.leaves": "0.4.30",
+    # re-exported by jax/monitoring.py of 0.4.30 (hosejax batch's compile clock)
+    "jax.monitoring.register_event_duration_secs_listener": "0.4.30",
     "jax.lax.reduce_window": "0.4.30",
     "jax.lax.scan": "0.4.30",
     "jax.lax.scan(length)": "0.4.30",
@@ -124,10 +128,10 @@ FIRST_RELEASE = {
 NUMPY_0_4_30 = """
 abs add all any arange arccos arcsin arctan2 argmax argmin argsort array asarray atleast_1d bool_
 broadcast_shapes broadcast_to cbrt clip complex128 concatenate convolve cos cumprod cumsum deg2rad
-diag diagonal diff exp eye finfo float64 floating full full_like imag inf int32 int8 interp
-iscomplexobj isfinite isnan issubdtype lexsort linalg.eig linalg.eigvals linalg.lstsq linalg.norm
+conj diag diagonal diff exp eye finfo float64 floating full full_like imag inf int32 int8 interp
+iscomplexobj isfinite isnan issubdtype lexsort linalg.eig linalg.eigh linalg.eigvals linalg.lstsq linalg.norm
 linalg.qr linalg.solve linalg.svd linspace log max maximum mean median min minimum nan nan_to_num
-ndim nonzero ones ones_like pad pi ravel real reshape result_type round shape sin sqrt stack sum tril where
+ndim nonzero ones ones_like pad pi ravel real repeat reshape result_type round shape sin sqrt stack sum swapaxes tril where
 zeros zeros_like
 """
 FIRST_RELEASE.update({f"jax.numpy.{name}": "0.4.30" for name in NUMPY_0_4_30.split()})

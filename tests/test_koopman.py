@@ -29,6 +29,7 @@ from hosejax.koopman import (
 )
 
 rankmod = importlib.import_module("hosejax.koopman.rank")
+dmdmod = importlib.import_module("hosejax.koopman.dmd")
 
 DATA = Path(__file__).parent / "data" / "mrcosts-real-data-example.nc"
 
@@ -301,6 +302,13 @@ def test_batched_results_equal_per_trial_results(rng, tperturb, settings):
             if i >= len(batch["rank"]):
                 continue
             for key, value in one.items():
+                if key in ("modes", "amplitudes"):  # fixed up to a common phase: their product
+                    a = batch["modes"][i] * batch["amplitudes"][i][None, :]
+                    b = one["modes"] * one["amplitudes"][None, :]
+                    np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+                    tol = 1e-5 if settings.method == "companion" else 1e-11
+                    np.testing.assert_allclose(a, b, rtol=0, atol=tol * np.nanmax(np.abs(b)))
+                    continue
                 if value.dtype.kind in "iu":  # ranks: exactly
                     assert batch[key][i] == value, (name, key)
                     continue
@@ -315,19 +323,23 @@ def test_batched_results_equal_per_trial_results(rng, tperturb, settings):
 
 
 def test_one_compile_for_batches_of_one_shape(rng, tperturb):
+    # the XLA programs dmd_batch runs: the method of snapshots, the sorting, the QR fallback
+    kernels = (dmdmod._gram_kernel, dmdmod._finish_kernel, dmdmod._vmapped)
+
+    def compiles():
+        return sum(k._cache_size() for k in kernels)
+
     settings = SVD_AUTO
     S = _trials(rng, tperturb)
-    before = dmd_batch._cache_size()
     first = dmd_batch(S, settings)
-    compiled = dmd_batch._cache_size()
-    assert compiled - before in (0, 1)  # 0 if an earlier test compiled this one already
+    compiled = compiles()
     second = dmd_batch(S[::-1].copy(), settings)
     third = dmd_batch(S * 2.0, settings)
-    assert dmd_batch._cache_size() == compiled
+    assert compiles() == compiled
     np.testing.assert_allclose(second["eigenvalues"][::-1], first["eigenvalues"])
     np.testing.assert_allclose(third["mode_norms"], 2 * first["mode_norms"], rtol=1e-12)
-    dmd_batch(S[:2], settings)  # another shape: one more compile
-    assert dmd_batch._cache_size() == compiled + 1
+    dmd_batch(S[:2], settings)  # another shape: new programs
+    assert compiles() > compiled
     rec = np.asarray(reconstruct(first, 26))
     assert rec.shape == (4, 80, 26)
     for i in range(4):
@@ -464,9 +476,17 @@ def test_analyse_is_dmd_batch_of_the_kept_points(tmp_path, rng, lose_one):
     a = analyse(_snapshot_file(tmp_path / "s.h5", xyz, valid), SVD_FULL)
     kept = points - lose_one
     np.testing.assert_array_equal(a["points_kept"], np.arange(kept))
-    ref = _np(dmd_batch(snapshot_matrix(xyz[:, :, :kept]), SVD_FULL))
-    for key in ("eigenvalues", "modes", "amplitudes", "rank", "cond"):
-        np.testing.assert_array_equal(a[key], ref[key])
+    ref = _np(dmd_batch(snapshot_matrix(xyz[:, :, :kept]), SVD_FULL, mode_columns="rank"))
+    # the file's rows are (point, xyz), (5.25)'s are [x; y; z]: the same DMD to rounding
+    for key in ("eigenvalues", "mode_norms", "cond"):
+        np.testing.assert_allclose(a[key], ref[key], rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(a["rank"], ref["rank"])
+    width = int(ref["rank"].max())
+    assert a["modes"].shape == (trials, 3, kept, width)  # (trial, coord, point, mode): rank columns
+    # a mode and its amplitude are fixed up to a common phase: compare their products
+    ours = a["modes"] * a["amplitudes"][:, None, None, :]
+    theirs = ref["modes"].reshape(trials, 3, kept, width) * ref["amplitudes"][:, None, None, :]
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-12 * np.nanmax(np.abs(xyz)))
     np.testing.assert_allclose(a["xyz_mean"], np.nanmean(xyz[:, :, :kept], axis=1), rtol=1e-14)
     assert a["xyz_mean"].shape == (trials, kept, 3)
 
@@ -480,3 +500,159 @@ def test_one_blas_thread_limits_every_blas_library():
         blas = [p for p in threadpoolctl.threadpool_info() if p["user_api"] == "blas"]
         assert blas
         assert all(p["num_threads"] == 1 for p in blas), blas
+
+
+# ---- the method of snapshots (Gram path) of dmd_batch, and its fallback to the QR path -----------
+
+
+def _qr_path(S, settings):
+    """The QR/SVD path alone (as before the method of snapshots), batched."""
+    return _np(dmdmod._vmapped(S, settings, 1.0, path="qr"))
+
+
+def _gram_ok(S):
+    """Whether each trial passes the Gram test (cond(X) <= 1e3), from the Gram matrices in numpy."""
+    G = np.matmul(np.swapaxes(S, 1, 2), S)
+    q = S.shape[2] - 1
+    mu = np.linalg.eigvalsh(G[:, :q, :q])
+    return mu[:, 0] >= dmdmod.GRAM_MIN_RATIO * mu[:, -1]
+
+
+def _same_dmd(a, b, tol):
+    """Two batched results equal: ranks exactly, values to `tol`, modes up to a common phase."""
+    np.testing.assert_array_equal(a["rank"], b["rank"])
+    np.testing.assert_array_equal(a["numerical_rank"], b["numerical_rank"])
+    for key in ("eigenvalues", "mode_norms", "singular_values", "cond"):
+        np.testing.assert_array_equal(np.isnan(a[key]), np.isnan(b[key]))
+        np.testing.assert_allclose(a[key], b[key], rtol=tol, atol=tol * np.nanmax(np.abs(b[key])))
+    pa = a["modes"] * a["amplitudes"][:, None, :]
+    pb = b["modes"] * b["amplitudes"][:, None, :]
+    np.testing.assert_allclose(pa, pb, rtol=0, atol=tol * np.nanmax(np.abs(pb)))
+
+
+def test_gram_path_equals_the_qr_path_and_pydmd_on_well_conditioned_data(rng, tperturb):
+    # three measured blocks (cond(X) ~ 20) and a low-rank signal with 1% noise: every trial passes
+    # the Gram test, so dmd_batch takes the method of snapshots for all of them
+    blocks = [tperturb[:, o::4][:, :M] for o in (0, 1, 2)]
+    S = np.stack([*blocks, _low_rank_noisy(rng, noise=1e-1)])
+    assert _gram_ok(S).all()
+    for settings, svd_rank in ((SVD_R7, 7), (SVD_AUTO, 0), (SVD_FULL, -1)):
+        ours = _np(dmd_batch(S, settings))
+        _same_dmd(ours, _qr_path(S, settings), 1e-10)
+        for i in range(len(S)):
+            theirs = DMD(svd_rank=svd_rank, exact=False).fit(S[i])
+            r = int(ours["rank"][i])
+            assert len(theirs.eigs) == r
+            _, err = _match(ours["eigenvalues"][i, :r], theirs.eigs)
+            assert err <= 1e-10
+
+
+def test_ill_conditioned_trials_fall_back_to_the_qr_path(rng, tperturb):
+    """Raw 1 s samples (numerical rank 47 of 59 columns, cond ~ 1e17) and an exactly rank-5 orbit
+    fail the Gram test and go through the QR path; from the Gram matrix alone their small singular
+    values (and so the numerical rank, the cond and the full-rank DMD) would be lost."""
+    A, x0, _, _ = _linear_system(rng)
+    ill = [tperturb[:, :60], _orbit(A, x0, 60)]
+    well = tperturb[:, ::4][:, :60]
+    S = np.stack([ill[0], well, ill[1]])
+    assert _gram_ok(S).tolist() == [False, True, False]
+    # what the Gram matrix alone gives for the ill-conditioned trials: s_48 of the raw samples is
+    # ~1e-15 s_1 (numpy's SVD), the Gram eigenvalues only resolve ~1e-8 s_1
+    s_svd = np.linalg.svd(S[0, :, :-1], compute_uv=False)
+    mu = np.linalg.eigvalsh(S[0, :, :-1].T @ S[0, :, :-1])[::-1]
+    s_gram = np.sqrt(np.abs(mu))
+    assert np.linalg.matrix_rank(S[0, :, :-1]) == 47
+    assert abs(s_gram[50] - s_svd[50]) > 1e3 * s_svd[50]  # digits lost
+    for settings in (SVD_FULL, DMDSettings("svd", rank=50), SVD_AUTO):
+        ours = _np(dmd_batch(S, settings))
+        _same_dmd(ours, _qr_path(S, settings), 1e-10)
+        # and each trial equals dmd of that trial alone (which takes the same decision)
+        for i in range(len(S)):
+            one = _np(dmd(S[i], settings))
+            np.testing.assert_array_equal(ours["rank"][i], one["rank"])
+            np.testing.assert_allclose(
+                ours["singular_values"][i], one["singular_values"], rtol=1e-10
+            )
+    full = _np(dmd_batch(S, SVD_FULL))
+    assert full["numerical_rank"].tolist() == [47, 59, 5]
+    np.testing.assert_allclose(full["singular_values"][0], s_svd, rtol=0, atol=1e-13 * s_svd[0])
+
+
+def test_mode_columns_rank_keeps_the_largest_rank(rng, tperturb):
+    S = _trials(rng, tperturb)
+    all_cols = _np(dmd_batch(S, SVD_AUTO))
+    compact = _np(dmd_batch(S, SVD_AUTO, mode_columns="rank"))
+    width = int(all_cols["rank"].max())
+    assert compact["modes"].shape == (4, N, width) and compact["eigenvalues"].shape == (4, width)
+    for key in ("eigenvalues", "amplitudes", "mode_norms"):
+        np.testing.assert_array_equal(compact[key], all_cols[key][:, :width])
+    np.testing.assert_array_equal(compact["modes"], all_cols["modes"][:, :, :width])
+    assert np.all(np.isnan(all_cols["modes"][:, :, width:]))
+    fixed = _np(dmd_batch(S, SVD_R7, mode_columns="rank"))
+    assert fixed["modes"].shape == (4, N, 7)
+    # rows as snapshots (the camera layout): the same numbers
+    rows = _np(dmd_batch(np.swapaxes(S, 1, 2).copy(), SVD_R7, time_axis=-2, mode_columns="rank"))
+    for key in ("eigenvalues", "mode_norms", "rank", "cond"):
+        np.testing.assert_allclose(rows[key], fixed[key], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(
+        rows["modes"] * rows["amplitudes"][:, None, :],
+        fixed["modes"] * fixed["amplitudes"][:, None, :],
+        rtol=0,
+        atol=1e-12 * np.abs(S).max(),
+    )
+
+
+def test_koopman_file_stores_the_modes_with_rank_columns(tmp_path, rng):
+    import h5py
+
+    from hosejax.cli import main
+    from hosejax.plots.koopman import read
+
+    trials, frames, points = 3, 14, 8
+    t = np.arange(frames)
+    xyz = 0.01 * rng.normal(size=(trials, frames, points, 3))
+    for j in range(2):  # two rotating shapes: rank 4 plus noise
+        shape = rng.normal(size=(trials, 1, points))
+        xyz[..., 0] += shape * np.cos((0.4 + j) * t)[None, :, None]
+        xyz[..., 1] += shape * np.sin((0.4 + j) * t)[None, :, None]
+    snap = _snapshot_file(tmp_path / "s.h5", xyz, np.ones(xyz.shape[:3], bool))
+    out = tmp_path / "k.h5"
+    assert main(["koopman", str(snap), "--rank", "4", "--out", str(out), "--quiet"]) == 0
+    with h5py.File(out) as f:
+        assert f["mode_re"].shape == f["mode_im"].shape == (trials, 3, points, 4)
+        assert f["eig_re"].shape == f["mode_norm"].shape == (trials, 4)
+        assert f["mode"].shape == (4,)
+        mode = f["mode_re"][...] + 1j * f["mode_im"][...]
+        amp = f["amplitude_re"][...] + 1j * f["amplitude_im"][...]
+    # the stored modes are dmd_batch's of (5.25)'s [x; y; z] snapshot matrices, up to a phase
+    S = np.moveaxis(xyz, -1, -2).reshape(trials, frames, 3 * points).swapaxes(1, 2)
+    ref = _np(dmd_batch(S, DMDSettings("svd", rank=4), 0.5, mode_columns="rank"))
+    ours = (mode * amp[:, None, None, :]).reshape(trials, 3 * points, 4)
+    theirs = ref["modes"] * ref["amplitudes"][:, None, :]
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-12 * np.abs(theirs).max())
+    drawn = read(out)  # the figures' reader takes the narrower mode axis as it is
+    assert drawn["mode"].shape == (trials, 3, points, 4)
+
+
+def test_warnings_by_trial_equal_the_warnings_of_each_trial(rng, tperturb):
+    # a batch where the checks fire on some trials only (companion on raw samples; Nyquist modes)
+    from hosejax.koopman.results import warnings_by_trial
+
+    dt = 0.1
+    k = np.arange(60)
+    p, q = rng.normal(size=(2, N))
+    nyquist = np.outer(p, np.cos(0.97 * np.pi * k)) + np.outer(q, np.sin(0.97 * np.pi * k))
+    S = np.stack(
+        [tperturb[:, :60], tperturb[:, ::4][:, :60], nyquist + 1e-3 * rng.normal(size=(N, 60))]
+    )
+    for settings in (COMPANION, DMDSettings("svd", rank=50), SVD_FULL):
+        batch = _np(dmd_batch(S, settings))
+        labels = [f"camera run {i}" for i in range(len(S))]
+        by_trial = warnings_by_trial(batch, dt, settings, labels)
+        fired = 0
+        for i in range(len(S)):
+            one = {key: value[i] for key, value in batch.items()}
+            assert by_trial[i] == warnings_for(one, dt, settings, labels=[labels[i]])
+            fired += bool(by_trial[i])
+        assert 0 < fired
+        assert warnings_for(batch, dt, settings, labels=labels) == sum(by_trial, [])

@@ -327,3 +327,77 @@ def test_steady_residual_is_the_residual_at_rest(closure, rng):
         full = np.asarray(mpoint.residual(model, x, np.zeros(4), np.zeros(4), p))
         fast = np.asarray(mpoint.steady_residual(model, x, p))
         np.testing.assert_allclose(fast, full, rtol=1e-12, atol=1e-12 * np.max(np.abs(full)))
+
+
+@pytest.mark.parametrize("closure", CLOSURES)
+@pytest.mark.parametrize("n", [2, 3, 5, 16])
+def test_coloured_steady_jacobian_is_the_autodiff_jacobian(n, closure, rng):
+    """Three JVPs and the sparsity of (4.9) at rest give the same matrix as d JVPs (`jax.jacfwd`)."""
+    model = mpoint.MPoint(n, closure)
+    fast = jax.jit(lambda x, p: mpoint.steady_jacobian(model, x, p))
+    full = jax.jit(jax.jacfwd(lambda x, p: mpoint.steady_residual(model, x, p)))
+    for _ in range(3):
+        p = params(ref.random_params(rng))
+        x = rng.uniform(-1.5, 1.5, n - 1)
+        a, b = np.asarray(fast(x, p)), np.asarray(full(x, p))
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13 * np.max(np.abs(b)))
+
+
+@pytest.mark.parametrize("closure", CLOSURES)
+def test_analyze_batch_is_vmap_analyze(closure):
+    """The Newton queue (converged starts stop) finds the equilibria that every start running all
+    max_iterations finds, with the same eigenvalues, and numpy agrees on those eigenvalues."""
+    model = mpoint.MPoint(4, closure)
+    search = Search(starts=64, max_roots=24)
+    starts = jnp.asarray(search.start_points(model.dof))
+    pts = dataclasses.replace(
+        Tube3Params(), u0=np.array([0.2, 0.5, 0.8, 1.0]), xi=np.array([1.0, 2.5, 0.7, 4.0])
+    ).broadcast()
+    batch = jax.jit(lambda q: mpoint.analyze_batch(model, q, starts, search, lanes=48))(pts)
+    each = jax.jit(jax.vmap(lambda q: mpoint.analyze(model, q, starts, search)))(pts)
+    batch, each = (jax.tree.map(np.asarray, a) for a in (batch, each))
+    np.testing.assert_array_equal(batch["count"], each["count"])
+    np.testing.assert_array_equal(batch["converged"], each["converged"])
+    field_jac = jax.jit(jax.jacfwd(lambda y, p: mpoint.vector_field(model, 0.0, y, p)))
+    for i in range(4):
+        have = np.isfinite(each["x"][i][:, 0])
+        np.testing.assert_array_equal(np.isfinite(batch["x"][i][:, 0]), have)
+        p = jax.tree.map(lambda a, i=i: a[i], pts)
+        for j in np.nonzero(have)[0]:
+            k = np.argmin(np.max(np.abs(batch["x"][i][have] - each["x"][i][j]), axis=1))
+            np.testing.assert_allclose(batch["x"][i][have][k], each["x"][i][j], atol=1e-9)
+            ev = batch["eig_re"][i][have][k] + 1j * batch["eig_im"][i][have][k]
+            y = np.concatenate([batch["x"][i][have][k], np.zeros(model.dof)])
+            expected = np.linalg.eigvals(np.asarray(field_jac(y, p)))
+            gap = np.max(np.min(np.abs(expected[:, None] - ev[None, :]), axis=1))
+            assert gap <= 1e-8 * max(1.0, np.max(np.abs(expected)))
+            assert batch["stable"][i][have][k] == each["stable"][i][j]
+            assert batch["residual"][i][have][k] <= search.ftol
+
+
+@pytest.mark.parametrize("closure", CLOSURES)
+def test_velocity_block_vanishes_only_without_flow(closure):
+    """At x' = 0 the first-order Jacobian is [[0, I], [A, B]] with B = -M^-1 C. Without flow (u0 = 0)
+    the Lagrangian (2.46) is even in the velocities (u_i and gamma_i are both linear in x', so the fluid
+    term is quadratic in them), so C = 0 and the eigenvalues are the pairs +-sqrt(eig(A)); with flow
+    the cross term rho F gamma u (kappa/h) and the closure's u(F') give C != 0, so the m-point
+    eigenvalues need the full 2(n-1) x 2(n-1) problem."""
+    model = mpoint.MPoint(5, closure)
+    for u0 in (0.0, 0.5):
+        p = dataclasses.replace(Tube3Params(), u0=u0)
+        _, a = _analyze(5, closure, p, starts=64)
+        roots = a["x"][np.isfinite(a["x"][:, 0])]
+        assert len(roots) >= 2
+        d = model.dof
+        for xe in roots[:4]:
+            L = np.asarray(mpoint.linearization(model, jnp.asarray(xe), p))
+            B = L[d:, d:]
+            if u0 == 0.0:
+                assert np.max(np.abs(B)) == 0.0
+                lam = np.sqrt(np.linalg.eigvals(L[d:, :d]).astype(complex))
+                full = np.linalg.eigvals(L)
+                pairs = np.concatenate([lam, -lam])
+                gap = np.max(np.min(np.abs(full[:, None] - pairs[None, :]), axis=1))
+                assert gap <= 1e-9 * max(1.0, np.max(np.abs(full)))
+            else:
+                assert np.max(np.abs(B)) > 1e-2 * np.max(np.abs(L[d:, :d]))

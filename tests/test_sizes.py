@@ -333,7 +333,12 @@ def test_a_chunk_too_large_is_made_smaller_with_the_same_results(tmp_path, monke
             data.pop(key)
     assert sorted(a) == sorted(b)
     for key in a:  # equal; floats to rounding (XLA vectorizes a smaller batch differently)
-        if a[key].dtype.kind == "f":
+        if a[key].dtype.kind == "f" and key.startswith("traj_"):
+            # an adaptive solve: its step sizes are a power of the error norm, which XLA evaluates
+            # to 1 ulp differently at other vector widths; the steps move, the samples by ~10 ulp
+            scale = np.nanmax(np.abs(b[key]))
+            np.testing.assert_allclose(a[key], b[key], rtol=0, atol=1e-13 * scale, err_msg=key)
+        elif a[key].dtype.kind == "f":
             np.testing.assert_allclose(a[key], b[key], rtol=4 * np.finfo(float).eps, err_msg=key)
         else:
             np.testing.assert_array_equal(a[key], b[key], err_msg=key)

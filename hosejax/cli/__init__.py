@@ -20,6 +20,7 @@ import os
 import sys
 
 from hosejax.cli import (
+    batch,
     examples,
     fit,
     flutter,
@@ -77,6 +78,7 @@ COMMANDS = (
     synth,
     schema,
     examples,
+    batch,
 )
 
 LOG_LEVELS = ("debug", "info", "warning", "error")

@@ -68,7 +68,6 @@ def _dmd_settings(args):
 def run(args) -> int:
     from hosejax.h5files import check_output
     from hosejax.koopman.files import analyse, write_koopman
-    from hosejax.plots.koopman import leading_modes
 
     settings = _dmd_settings(args)
     snapshots = input_file(
@@ -86,30 +85,40 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(koopman_record(a, settings, out)))
         return 0
-    print(
+    print_summary(a, settings, out)
+    return 0
+
+
+def print_summary(a: dict, settings, out: Path) -> None:
+    """The per-trial summary on stdout: rank, condition number, mean mode and leading modes."""
+    from hosejax.koopman.results import leading_modes
+
+    lines = [
         f"{settings.method} DMD of {a['source']} (dt = {a['dt']:g} s, Nyquist {0.5 / a['dt']:g} Hz):"
-    )
-    for t in range(a["eigenvalues"].shape[0]):
-        eig, norms = a["eigenvalues"][t], a["mode_norms"][t]
-        mean = int(a["mean_mode"][t])
-        print(
-            f"  trial {t}: rank {int(a['rank'][t])}, condition number {float(a['cond'][t]):.3g}, "
+    ]
+    eigs, all_norms, means = a["eigenvalues"], a["mode_norms"], a["mean_mode"]
+    ranks, conds = a["rank"].tolist(), a["cond"].tolist()
+    for t in range(eigs.shape[0]):
+        eig, norms, mean = eigs[t], all_norms[t], int(means[t])
+        omega, hz, growth = a["omega"][t], a["hz"][t], a["growth"][t]
+        lines.append(
+            f"  trial {t}: rank {ranks[t]}, condition number {conds[t]:.3g}, "
             f"mean mode {mean} (lambda = {eig[mean].real:.6f}{eig[mean].imag:+.6f}i)"
         )
         for j in leading_modes(eig, norms, mean):
-            print(
-                f"    mode {j:>3}: |lambda| {abs(eig[j]):.6f}, omega {abs(a['omega'][t][j]):.6g} rad/s "
-                f"= {abs(a['hz'][t][j]):.6g} Hz, growth {a['growth'][t][j]:+.3g} 1/s, norm {norms[j]:.4g}"
+            lines.append(
+                f"    mode {j:>3}: |lambda| {abs(eig[j]):.6f}, omega {abs(omega[j]):.6g} rad/s "
+                f"= {abs(hz[j]):.6g} Hz, growth {growth[j]:+.3g} 1/s, norm {norms[j]:.4g}"
             )
-    print(f"wrote {out}; plot it with: hosejax plot {out}")
-    return 0
+    lines.append(f"wrote {out}; plot it with: hosejax plot {out}")
+    print("\n".join(lines))
 
 
 def koopman_record(a: dict, settings, out: Path) -> dict:
     """The summary as JSON values: per trial its rank, condition number, mean mode and leading modes
     (eigenvalue, |lambda|, omega in rad/s, frequency in Hz, growth rate in 1/s, mode norm)."""
     from hosejax.cli.common import json_number
-    from hosejax.plots.koopman import leading_modes
+    from hosejax.koopman.results import leading_modes
 
     trials = []
     for t in range(a["eigenvalues"].shape[0]):

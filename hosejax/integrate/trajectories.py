@@ -1,4 +1,9 @@
-r"""Trajectories of the 3-point tube (3.38) with diffrax, one solve per initial condition, batched.
+r"""Trajectories of the 3-point tube (3.38), one solve per initial condition, batched.
+
+The adaptive `Dopri5` and `Tsit5` solves go through `hosejax.integrate.batched_rk` (the same steps,
+error control and dense output as diffrax's, in one loop over lanes that each take the next trajectory
+when theirs ends: a batch does not wait for its slowest member); every other solver, and these with
+`Settings(lean=False)`, through `diffrax.diffeqsolve` under `vmap`.
 
 The first-order field is `tube3.vector_field` (time $\tau = t/T$, state $(x, x')$). Each solve stops
 early, as data and not as an exception, when
@@ -22,9 +27,10 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
-import diffrax
 import jax
 import jax.numpy as jnp
+
+from hosejax.integrate import batched_rk
 
 __all__ = [
     "OK",
@@ -86,6 +92,13 @@ class Settings:
     singular_tol: float = 1e-3
     settle_tol: float = 1e-3
     adaptive: bool = True
+    #: adaptive Dopri5/Tsit5 through `batched_rk` (False: diffrax for every solver)
+    lean: bool = True
+
+    @property
+    def uses_lean(self) -> bool:
+        """Whether these settings solve through `batched_rk`."""
+        return self.lean and self.adaptive and self.solver in batched_rk.TABLEAUX
 
     @classmethod
     def from_spec(cls, spec) -> Settings:
@@ -112,37 +125,51 @@ class System:
 
     - `field(t, y, p)`: the first-order field, y = [x (dof), x' (dof)];
     - `singular(x, p)`: an indicator, 1 at x = 0, that reaches 0 where the equation is singular;
-    - `equilibria(p)`: candidate equilibria (B, dof), NaN rows for none, for the settled branch.
+    - `equilibria(p)`: candidate equilibria (B, dof), NaN rows for none, for the settled branch;
+    - optional, for the lean solver: `prepare(p)`, constants q of one parameter point computed once
+      per trajectory, with `prepared_field(t, y, q) == field(t, y, p)` and
+      `prepared_singular(x, q) == singular(x, p)` (e.g. the equation's dimensionless groups, so that
+      the steps do not recompute them from the parameters).
     """
 
     dof: int
     field: Callable
     singular: Callable
     equilibria: Callable
+    prepare: Callable | None = None
+    prepared_field: Callable | None = None
+    prepared_singular: Callable | None = None
 
 
-def solve_system(system: System, x0, xdot0, p, settings: Settings) -> dict:
-    """One trajectory of `system` from (x0, x'0) (each of shape (dof,)); see `solve`."""
+def _stop_conditions(system: System, settings: Settings, indicator=None):
+    """(singular, diverged) of a state y = [x, x'], as in the module docstring (`indicator`: the
+    singular indicator, default `system.singular`)."""
     d = system.dof
+    indicator = system.singular if indicator is None else indicator
 
-    def diverged(t, y, args, **kwargs):
+    def diverged(y):
         bounded = jnp.all(jnp.abs(y[:d]) <= settings.diverge) & jnp.all(
             jnp.abs(y[d:]) <= settings.diverge_xdot
         )
         return ~bounded  # also catches NaN
 
-    def singular(t, y, args, **kwargs):
-        return system.singular(y[:d], args) < settings.singular_tol
+    def singular(y, p):
+        return indicator(y[:d], p) < settings.singular_tol
 
+    return singular, diverged
+
+
+def _solve_diffrax(system: System, y0, p, settings: Settings):
+    """(ys, t_end, y_end, ok, step_limit, hit_singular, hit_diverge) of one trajectory, by diffrax."""
+    import diffrax  # here: a sweep on the lean path starts without it (~0.7 s of imports)
+
+    singular, diverged = _stop_conditions(system, settings)
     solver = getattr(diffrax, settings.solver)()
     if settings.adaptive:
         controller = diffrax.PIDController(rtol=settings.rtol, atol=settings.atol)
     else:
         controller = diffrax.ConstantStepSize()
     ts = jnp.asarray(settings.saveat)
-    y0 = jnp.concatenate(
-        [jnp.asarray(x0, jnp.float64).reshape(d), jnp.asarray(xdot0, jnp.float64).reshape(d)]
-    )
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(system.field),
         solver,
@@ -157,27 +184,99 @@ def solve_system(system: System, x0, xdot0, p, settings: Settings) -> dict:
         throw=False,
         # singular first: approaching the singular set the velocity blows up too, and when both
         # trigger on one step diffrax reports the first
-        event=diffrax.Event((singular, diverged)),
+        event=diffrax.Event(
+            (lambda t, y, args, **kw: singular(y, args), lambda t, y, args, **kw: diverged(y))
+        ),
     )
-    ys, (t_end,), y_end = sol.ys[0], sol.ts[1], sol.ys[1][0]
     result = sol.result
     hit_singular, hit_diverge = sol.event_mask
     event = result == diffrax.RESULTS.event_occurred
+    return (
+        sol.ys[0],
+        sol.ts[1][0],
+        sol.ys[1][0],
+        result == diffrax.RESULTS.successful,
+        result == diffrax.RESULTS.max_steps_reached,
+        event & hit_singular,
+        event & hit_diverge,
+    )
+
+
+def _solve_lean(system: System, y0, p, settings: Settings):
+    """As `_solve_diffrax`, by `batched_rk.solve_batch`: under `vmap` the whole batch goes to one
+    `solve_batch` call (a custom batching rule), so the lanes refill from the batch."""
+    field, args = system.field, p
+    if system.prepare is not None:
+        field, args = system.prepared_field, system.prepare(p)
+        singular, diverged = _stop_conditions(system, settings, system.prepared_singular)
+    else:
+        singular, diverged = _stop_conditions(system, settings)
+    opts = batched_rk.Options(
+        t0=settings.t0,
+        t1=settings.t1,
+        ts=settings.saveat,
+        rtol=settings.rtol,
+        atol=settings.atol,
+        max_steps=settings.max_steps,
+        dt0=settings.dt0,
+        tableau=batched_rk.TABLEAUX[settings.solver],
+    )
+
+    def stop(t, y, args):
+        return jnp.where(singular(y, args), 0, jnp.where(diverged(y), 1, -1))
+
+    def batch(yb, pb):
+        out = batched_rk.solve_batch(field, stop, yb, pb, opts)
+        return {k: out[k] for k in ("ys", "t_end", "y_end", "result", "event")}
+
+    @jax.custom_batching.custom_vmap
+    def one(y, q):
+        out = batch(y[None], jax.tree.map(lambda a: jnp.asarray(a)[None], q))
+        return jax.tree.map(lambda a: a[0], out)
+
+    @one.def_vmap
+    def _rule(axis_size, in_batched, y, q):
+        y_b, q_b = in_batched
+
+        def widen(a, batched):
+            a = jnp.asarray(a)
+            return a if batched else jnp.broadcast_to(a, (axis_size, *a.shape))
+
+        out = batch(widen(y, y_b), jax.tree.map(widen, q, q_b))
+        return out, jax.tree.map(lambda _: True, out)
+
+    out = one(y0, args)
+    result, event = out["result"], out["event"]
+    return (
+        out["ys"],
+        out["t_end"],
+        out["y_end"],
+        result == batched_rk.OK,
+        result == batched_rk.MAX_STEPS,
+        (result == batched_rk.EVENT) & (event == 0),
+        (result == batched_rk.EVENT) & (event == 1),
+    )
+
+
+def solve_system(system: System, x0, xdot0, p, settings: Settings) -> dict:
+    """One trajectory of `system` from (x0, x'0) (each of shape (dof,)); see `solve`."""
+    d = system.dof
+    y0 = jnp.concatenate(
+        [jnp.asarray(x0, jnp.float64).reshape(d), jnp.asarray(xdot0, jnp.float64).reshape(d)]
+    )
+    solve = _solve_lean if settings.uses_lean else _solve_diffrax
+    ys, t_end, y_end, ok, step_limit, hit_singular, hit_diverge = solve(system, y0, p, settings)
     x_end, v_end = y_end[:d], y_end[d:]
     # a velocity blow-up while the singular indicator is falling is the approach to the singular set
     _, falling_rate = jax.jvp(lambda x: system.singular(x, p), (x_end,), (v_end,))
     into_singularity = jnp.all(jnp.abs(x_end) <= settings.diverge) & (falling_rate < 0)
     status = jnp.where(
-        result == diffrax.RESULTS.successful,
+        ok,
         OK,
         jnp.where(
-            event & (hit_singular | (hit_diverge & into_singularity)),
+            hit_singular | (hit_diverge & into_singularity),
             SINGULAR,
-            jnp.where(
-                event & hit_diverge,
-                DIVERGED,
-                jnp.where(result == diffrax.RESULTS.max_steps_reached, STEP_LIMIT, FAILED),
-            ),
+            jnp.where(hit_diverge, DIVERGED, jnp.where(step_limit, STEP_LIMIT, FAILED)),
         ),
     ).astype(jnp.int8)
     ys = jnp.where(jnp.isfinite(ys), ys, jnp.nan)

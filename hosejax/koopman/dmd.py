@@ -55,9 +55,26 @@ Conventions of the result (the same for the three methods):
 - everything has the fixed length $r_{\max} = m-1$ (so trials of one shape vmap together); entries
   beyond `rank` are NaN; modes are sorted by descending `mode_norms`.
 
-Numerics. svd/exact first compress the snapshots with a thin QR, $[x_0 \dots x_{m-1}] = QR$ (so
-$X = QR_X$, $Y = QR_Y$ with $R_X = R[:, :-1]$, $R_Y = R[:, 1:]$), and work with the small $R$: the SVD
-of $X$ is $Q\,\mathrm{svd}(R_X)$, $\tilde A = U_R^T R_Y V_r S_r^{-1}$, $\Phi = Q\Phi_R$ and
+Numerics. svd-DMD first tries the method of snapshots (Sirovich 1987): the Gram matrix
+$G = S^TS$ ($m \times m$; 2m^2n flops against 4nm^2 for a QR of S and forming Q) holds every
+product the method needs, $X^TX = G_{:q,:q}$, $X^TY = G_{:q,1:}$ and $X^Tx_0 = G_{:q,0}$ ($q = m-1$).
+The symmetric eigensolve $X^TX = V\,\mathrm{diag}(\mu)\,V^T$ gives $s_i = \sqrt{\mu_i}$ and $V$;
+with $P = V_rS_r^{-1}$, $\tilde A = P^T(X^TY)P$, $\tilde AW = W\Lambda$, the modes are
+$\Phi = U_rW = X(PW)$ (one $n \times q$ by $q \times r$ product) and $b = W^{-1}P^TX^Tx_0$. Forming $G$
+squares the condition number: $\mu_i$ is computed with an absolute error of about
+$m\varepsilon\mu_{\max}$, so $s_i$ keeps about $16 - 2\log_{10}(s_1/s_i)$ digits (the SVD keeps
+$16 - \log_{10}(s_1/s_i)$), and the eigenvalues and modes lose about a factor $\mathrm{cond}(X)$
+more than through the SVD. A trial therefore takes this path only when
+$\mu_{\min} \ge$ `GRAM_MIN_RATIO` $\mu_{\max} = 10^{-6}\mu_{\max}$, i.e. $\mathrm{cond}(X) \le 10^3$:
+then every singular value, the numerical rank (all $q$: $s_q \ge 10^{-3}s_1$), `cond` and any
+truncation are decided from eigenvalues at least $10^{-6}\mu_{\max} \gg m\varepsilon\mu_{\max}$ (at
+most ~3 of the 16 digits lost over the SVD path). Every other trial (nearly rank-deficient, $n < q$,
+NaN/inf) goes through the QR path below. The norms that scale the modes are those of the computed
+vectors $X(PW)$, not $c^TGc$.
+
+The QR path (always for exact DMD): compress the snapshots with a thin QR, $[x_0 \dots x_{m-1}] = QR$
+(so $X = QR_X$, $Y = QR_Y$ with $R_X = R[:, :-1]$, $R_Y = R[:, 1:]$), and work with the small $R$: the
+SVD of $X$ is $Q\,\mathrm{svd}(R_X)$, $\tilde A = U_R^T R_Y V_r S_r^{-1}$, $\Phi = Q\Phi_R$ and
 $\Phi^+x_0 = \Phi_R^+ R[:, 0]$ ($Q$ has orthonormal columns). This is backward stable and gives the
 same numbers as the textbook formulas to rounding. Directions with singular values below the numerical
 rank ($s_i \le s_1 \max(n, m-1)\varepsilon$) are never used; a requested rank above it is capped.
@@ -65,27 +82,38 @@ Under `vmap` the rank may differ per trial (`energy`, `auto`): the reduced probl
 full size with the truncated directions zeroed, $\tilde A$ padded with a diagonal sentinel
 $2\lVert\tilde A\rVert_F + 1$ (outside the spectrum of the kept block, so its eigenvectors separate
 exactly), and the padded eigenpairs are set to NaN. With a fixed `rank` the reduced problem has that
-size.
+size. Modes and amplitudes are each determined up to a common phase (eigenvectors are); their
+product, and everything else, is what two paths or two runs agree on to rounding.
 
-Execution on the CPU. jaxlib 0.10's LAPACK kernels split a batch over XLA's intra-op thread pool and
-block until it is done; two such calls at once (two independent ones in one program, or one per
-device of a sharded program) can hold every pool thread and wait for each other forever. The kernels
-here therefore chain their LAPACK calls through data dependencies (`_after`), `dmd_batch` runs on one
-device, and `dmd_sharded` runs an unbatched loop (`lax.map`) on each device.
+Execution on the CPU. `dmd` (and `dmd_sharded`, a loop of it) decides per trial with `lax.cond`;
+under `vmap` both paths run and the result is selected. `dmd_batch` on concrete arrays runs the
+method of snapshots as three stages: the Gram matrices and the modes as numpy (BLAS) matrix
+products split over the cores (XLA's CPU batched matrix products ran 3-5x slower than numpy's for
+these shapes, measured), the eigensolves and reduced problems in one `jit(vmap)` program, and the
+rejected trials through the QR path. jaxlib 0.10's LAPACK kernels split a batch over XLA's
+intra-op thread pool and block until it is done; two such calls at once (two independent ones in
+one program, or one per device of a sharded program) can hold every pool thread and wait for each
+other forever. The kernels here therefore chain their LAPACK calls through data dependencies
+(`_after`), batched LAPACK runs on one device, and `dmd_sharded` runs an unbatched loop (`lax.map`)
+on each device.
 
 What reads a result (`frequencies`, `mean_mode`, `reconstruct`, `warnings_for`) is in
 `hosejax.koopman.results`.
 
 References: Rowley, Mezić, Bagheri, Schlatter & Henningson, J. Fluid Mech. 641 (2009) 115-127;
-Schmid, J. Fluid Mech. 656 (2010) 5-28; Tu, Rowley, Luchtenburg, Brunton & Kutz, J. Comput. Dyn. 1
-(2014) 391-421; Gavish & Donoho, IEEE Trans. Inf. Theory 60 (2014) 5040-5053.
+Schmid, J. Fluid Mech. 656 (2010) 5-28; Sirovich, Q. Appl. Math. 45 (1987) 561-571; Tu, Rowley,
+Luchtenburg, Brunton & Kutz, J. Comput. Dyn. 1 (2014) 391-421; Gavish & Donoho, IEEE Trans. Inf.
+Theory 60 (2014) 5040-5053.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import functools
 import math
+import os
+import time
 
 import jax
 import jax.numpy as jnp
@@ -106,6 +134,10 @@ __all__ = [
 #: the DMD methods: the thesis's companion-matrix (Arnoldi) method, projected DMD, exact DMD
 METHODS = ("companion", "svd", "exact")
 _CNAN = complex(math.nan, math.nan)
+#: the method of snapshots (svd) is used for a trial when the eigenvalues of its Gram matrix X^T X
+#: (the squared singular values of X) satisfy mu_min >= GRAM_MIN_RATIO * mu_max, i.e. cond(X) <= 1e3;
+#: other trials go through the QR path (module docstring, "Numerics")
+GRAM_MIN_RATIO = 1e-6
 
 
 @dataclasses.dataclass(frozen=True)
@@ -181,6 +213,23 @@ class DMDSettings:
         return "none (all Ritz values)" if self.method == "companion" else "none (numerical rank)"
 
 
+def one_blas_thread():
+    """A context in which the BLAS/LAPACK libraries loaded in this process use one thread each.
+
+    jaxlib's CPU LAPACK kernels (QR, SVD, eigensolves of the DMD) take their routines from scipy's
+    OpenBLAS and split a batch of trials over XLA's intra-op threads, one matrix per call; the host
+    matrix products of `dmd_batch` split the trials over one thread per core. With OpenBLAS's own
+    threads on as well, every small call wakes its threads and the 2 x 2 threads fight over the
+    cores: measured on 512 trials of (600, 69) on 2 cores, the batched QR ran 26 times slower (22
+    instead of 580 QRs/s), and `hosejax koopman` on 4096 trials took minutes instead of seconds
+    (threadpoolctl sets the limit).
+    """
+    import scipy.linalg  # noqa: F401 (loads the OpenBLAS jaxlib's LAPACK kernels use, to limit it too)
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 # ----------------------------------------------------------------------------------------- kernels
 
 
@@ -233,14 +282,11 @@ def _companion(S):
     lam = jnp.linalg.eigvals(C)
     # V = K T^{-1} with the Vandermonde matrix T_jk = lam_j^k
     V = _real_times(K, jnp.linalg.solve(_powers(lam, q), jnp.eye(q, dtype=lam.dtype)))
-    norms = jnp.linalg.norm(V, axis=0)
     s = jnp.linalg.svd(_after(K, V), compute_uv=False)  # after the solves (see _after)
     return dict(
         eigenvalues=lam,
-        basis=None,
-        coords=V,  # the modes, before normalisation
-        amplitudes=norms.astype(lam.dtype),
-        mode_norms=norms,
+        coords=V,  # the modes, before normalisation; amplitude = norm (b = 1)
+        b=jnp.ones(q, lam.dtype),
         valid=jnp.ones(q, bool),
         rank=jnp.asarray(q, jnp.int32),
         s=s,
@@ -248,36 +294,53 @@ def _companion(S):
     )
 
 
-def _svd_dmd(S, settings: DMDSettings):
-    """Projected (svd) or exact DMD on the QR-compressed snapshots, masked to a traced rank."""
-    n, m = S.shape
-    q = m - 1
-    Q, R = jnp.linalg.qr(S)  # (n, p), (p, m), p = min(n, m)
-    R = _after(R, Q)  # the SVD of R waits for the orgqr that forms Q (see _after)
-    RX, RY = R[:, :-1], R[:, 1:]
-    Ur, s, Vh = jnp.linalg.svd(RX, full_matrices=False)  # (p, k), (k,), (k, q), k = min(n, q)
+def _truncation(s, shape, settings: DMDSettings):
+    r"""(r0, rank, keep): the static size r0 of the reduced problem, the traced rank (capped by the
+    numerical rank) and the mask of the kept directions, from the singular values `s` of the
+    $n \times q$ matrix X (`shape` = (n, q)); also the numerical rank."""
     k = s.shape[0]
-    nrank = numerical_rank(s, (n, q))
+    nrank = numerical_rank(s, shape)
     if settings.rank is not None:
         r0 = min(settings.rank, k)
         wanted = jnp.asarray(r0, jnp.int32)
     elif settings.energy is not None:
         r0, wanted = k, energy_rank(s, settings.energy)
     elif settings.auto:
-        r0, wanted = k, optimal_hard_threshold_rank(s, (n, q))
+        r0, wanted = k, optimal_hard_threshold_rank(s, shape)
     else:
         r0, wanted = k, jnp.asarray(k, jnp.int32)
     rank = jnp.minimum(wanted, nrank)
     keep = jnp.arange(r0) < rank
-    U = Ur[:, :r0] * keep[None, :]  # truncated directions zeroed
-    sinv = jnp.where(keep, 1.0 / jnp.where(keep, s[:r0], 1.0), 0.0)
-    VS = Vh[:r0].T * sinv[None, :]  # V_r S_r^{-1}
-    Atilde = U.T @ (RY @ VS)
+    return r0, rank, keep, nrank
+
+
+def _reduced_eig(Atilde, keep):
+    r"""Eigenpairs of the reduced operator with the truncated directions parked on a sentinel
+    $2\lVert\tilde A\rVert_F + 1$ (see the module docstring), and which of them are kept."""
     sentinel = 2.0 * jnp.linalg.norm(Atilde) + 1.0
     Atilde = Atilde + jnp.diag(jnp.where(keep, 0.0, sentinel))
     lam, W = jnp.linalg.eig(Atilde)
     # the sentinel's eigenvectors are unit vectors on the truncated coordinates
     valid = jnp.sum(jnp.abs(W) ** 2 * keep[:, None], axis=0) > 0.5
+    return lam, W, valid
+
+
+def _svd_dmd(S, settings: DMDSettings):
+    """Projected (svd) or exact DMD on the QR-compressed snapshots, masked to a traced rank.
+
+    Returns the unnormalised modes in the full space (`coords`, n x r0: Q times the modes of R) and
+    their amplitudes `b` (x_0 ~ coords @ b)."""
+    n, m = S.shape
+    q = m - 1
+    Q, R = jnp.linalg.qr(S)  # (n, p), (p, m), p = min(n, m)
+    R = _after(R, Q)  # the SVD of R waits for the orgqr that forms Q (see _after)
+    RX, RY = R[:, :-1], R[:, 1:]
+    Ur, s, Vh = jnp.linalg.svd(RX, full_matrices=False)  # (p, k), (k,), (k, q), k = min(n, q)
+    r0, rank, keep, nrank = _truncation(s, (n, q), settings)
+    U = Ur[:, :r0] * keep[None, :]  # truncated directions zeroed
+    sinv = jnp.where(keep, 1.0 / jnp.where(keep, s[:r0], 1.0), 0.0)
+    VS = Vh[:r0].T * sinv[None, :]  # V_r S_r^{-1}
+    lam, W, valid = _reduced_eig(U.T @ (RY @ VS), keep)
     x0 = R[:, 0]  # x_0 in the basis Q
     if settings.method == "svd":
         # Phi = U_r W; U_r has orthonormal columns, so lstsq(Phi, x_0) = W^{-1} U_r^T x_0 (W here
@@ -288,19 +351,39 @@ def _svd_dmd(S, settings: DMDSettings):
         Phi = _real_times(RY @ VS, jnp.where(valid[None, :], W, 0.0))
         b = jnp.linalg.lstsq(Phi, x0.astype(W.dtype))[0]  # as PyDMD: lstsq(modes, x_0)
     b = jnp.where(valid, b, 0.0)
-    norms = jnp.linalg.norm(Phi, axis=0)  # = the norms of Q @ Phi
-    amps = b * norms
     return dict(
         eigenvalues=lam,
-        basis=Q,
-        coords=Phi,  # modes = Q @ coords / norms
-        amplitudes=amps,
-        mode_norms=jnp.abs(amps),
+        coords=_real_times(Q, Phi),  # the modes in the full space
+        b=b,
         valid=valid,
         rank=rank,
         s=s,
         numerical_rank=nrank,
     )
+
+
+def _gram_svd(G, n: int, settings: DMDSettings):
+    r"""Projected DMD from the Gram matrix $G = S^TS$ of the snapshots (the method of snapshots).
+
+    $X^TX = G_{:q,:q} = V\Sigma^2V^T$ (a symmetric eigensolve), $X^TY = G_{:q,1:}$, $X^Tx_0 = G_{:q,0}$;
+    with $P = V_r\Sigma_r^{-1}$: $\tilde A = P^T(X^TY)P$, $\tilde AW = W\Lambda$, modes
+    $\Phi = U_rW = X(PW)$ and $b = W^{-1}U_r^Tx_0 = W^{-1}P^TX^Tx_0$. Returns `C` $= PW$ (q x r0, so
+    that $\Phi = XC$), `b`, the eigenvalues, ranks, singular values $\sqrt{\mu_i}$ and `ok`: whether
+    $\mu_{\min} \ge$ `GRAM_MIN_RATIO` $\mu_{\max}$ (else the QR path must be used)."""
+    m = G.shape[0]
+    q = m - 1
+    mu, V = jnp.linalg.eigh(G[:q, :q])  # ascending (symmetrised input)
+    mu, V = mu[::-1], V[:, ::-1]
+    ok = jnp.all(jnp.isfinite(mu)) & (mu[-1] > 0) & (mu[-1] >= GRAM_MIN_RATIO * mu[0])
+    s = jnp.sqrt(jnp.maximum(mu, 0.0))
+    r0, rank, keep, nrank = _truncation(s, (n, q), settings)
+    sinv = jnp.where(keep, 1.0 / jnp.where(keep, s[:r0], 1.0), 0.0)
+    P = V[:, :r0] * sinv[None, :]  # V_r S_r^{-1}, truncated directions zeroed
+    lam, W, valid = _reduced_eig(P.T @ (G[:q, 1:] @ P), keep)
+    b = jnp.linalg.solve(W, (P.T @ G[:q, 0]).astype(W.dtype))
+    b = jnp.where(valid, b, 0.0)
+    C = _real_times(P, jnp.where(valid[None, :], W, 0.0))
+    return dict(eigenvalues=lam, C=C, b=b, valid=valid, rank=rank, s=s, numerical_rank=nrank, ok=ok)
 
 
 def _pad(x, size: int, fill, axis: int = -1):
@@ -313,16 +396,49 @@ def _pad(x, size: int, fill, axis: int = -1):
 
 
 def _order(norms, lam, valid):
-    """Descending norms, padding last. Norms equal to ~12 digits (a conjugate pair of real data) put
-    Im(lambda) > 0 first, so that rounding cannot swap a pair; other ties keep the eig order."""
+    """Descending norms, padding last. The two members of a conjugate pair (eigenvalues exactly
+    conjugate, as LAPACK returns them for a real matrix) are ranked by the larger of their two norms
+    and Im(lambda) > 0 first, so that rounding cannot swap or separate a pair; other norms equal to
+    ~12 digits keep the eig order."""
+    pair = (lam[:, None] == jnp.conj(lam)[None, :]) & (lam.imag != 0)[:, None] & valid[None, :]
+    norms = jnp.maximum(norms, jnp.max(jnp.where(pair, norms[None, :], -jnp.inf), axis=1))
     top = jnp.max(jnp.where(valid, norms, 0.0))
     scaled = jnp.where(valid, norms / jnp.where(top > 0, top, 1.0), -1.0)
     coarse = jnp.round(jnp.where(jnp.isfinite(scaled), scaled, -1.0) * 2.0**40)  # exact integers
     return jnp.argsort(2.0 * -coarse + (lam.imag <= 0), stable=True)
 
 
-def _dmd(snapshots, settings: DMDSettings, dt=1.0) -> DMDResult:
-    S = jnp.asarray(snapshots)
+def _finish(raw, norms, q: int, width: int, dt):
+    """The result's fields from the raw eigenpairs and the norms of the unnormalised modes: sorted
+    by descending mode norm, NaN past the rank, per-mode fields of length `width`; also `order` and
+    `scale` (sorted column j of the modes is column order[j] times scale[j]: 1/norm, NaN past the
+    rank). `modes` is left empty (the callers fill it)."""
+    valid = raw["valid"]
+    amps = raw["b"] * norms
+    mode_norms = jnp.abs(amps)
+    order = _order(mode_norms, raw["eigenvalues"], valid)[:width]
+    ok = valid[order]
+
+    def col(x, fill):
+        return _pad(jnp.where(ok, x[order], fill), width, fill)
+
+    scale = col(1.0 / jnp.where(valid, norms, 1.0), jnp.nan)
+    s = raw["s"]
+    result = DMDResult.from_eigs(
+        dt,
+        eigs=col(raw["eigenvalues"], _CNAN),
+        modes=jnp.zeros((0,)),
+        amplitudes=col(amps, _CNAN),
+        mode_norm=col(mode_norms, jnp.nan),
+        rank=raw["rank"],
+        numerical_rank=raw["numerical_rank"],
+        cond=_cond(s, q),
+        singular_values=_pad(s, q, jnp.nan),
+    )
+    return result, _pad(order, width, 0), scale
+
+
+def _check(S):
     if S.ndim != 2:
         raise ValueError(
             f"snapshots must be an (n, m) matrix (columns x_0..x_(m-1)), got {S.shape}"
@@ -332,33 +448,41 @@ def _dmd(snapshots, settings: DMDSettings, dt=1.0) -> DMDResult:
     n, m = S.shape
     if m < 2 or n < 1:
         raise ValueError(f"DMD needs at least 2 snapshots (columns) of size >= 1, got {S.shape}")
+
+
+def _uses_gram(settings: DMDSettings, n: int, q: int) -> bool:
+    """Whether the method of snapshots is tried (svd with at least as many rows as columns of X)."""
+    return settings.method == "svd" and n >= q
+
+
+def _dmd(snapshots, settings: DMDSettings, dt=1.0, path: str = "auto") -> DMDResult:
+    """One trial; `path` "auto" tries the method of snapshots (svd) and falls back to QR, "qr" never
+    tries it."""
+    S = jnp.asarray(snapshots)
+    _check(S)
     S = S.astype(jnp.float64)
+    n, m = S.shape
     q = m - 1
-    raw = _companion(S) if settings.method == "companion" else _svd_dmd(S, settings)
-    valid = raw["valid"]
-    order = _order(raw["mode_norms"], raw["eigenvalues"], valid)
-    valid = valid[order]
-    # unit-norm modes in the sorted order (the norms of coords are those of the full-space modes)
-    coords = raw["coords"][:, order]
+    if settings.method == "companion":
+        raw = _companion(S)
+    elif path == "auto" and _uses_gram(settings, n, q):
+        g = _gram_svd(S.T @ S, n, settings)
+
+        def gram(_):
+            keys = ("eigenvalues", "b", "valid", "rank", "s", "numerical_rank")
+            return dict({k: g[k] for k in keys}, coords=_real_times(S[:, :-1], g["C"]))
+
+        def qr(_):  # after the Gram path's last LAPACK call, under vmap too (see _after)
+            return _svd_dmd(_after(S, g["b"]), settings)
+
+        raw = jax.lax.cond(g["ok"], gram, qr, None)
+    else:
+        raw = _svd_dmd(S, settings)
+    coords = raw["coords"]
     norms = jnp.linalg.norm(coords, axis=0)
-    coords = coords * jnp.where(valid, 1.0 / jnp.where(valid, norms, 1.0), 0.0)[None, :]
-    modes = coords if raw["basis"] is None else _real_times(raw["basis"], coords)
-
-    def col(x):
-        return jnp.where(valid, x[order], _CNAN)
-
-    s = raw["s"]
-    return DMDResult.from_eigs(
-        dt,
-        eigs=_pad(col(raw["eigenvalues"]), q, _CNAN),
-        modes=_pad(jnp.where(valid[None, :], modes, _CNAN), q, _CNAN),
-        amplitudes=_pad(col(raw["amplitudes"]), q, _CNAN),
-        mode_norm=_pad(jnp.where(valid, raw["mode_norms"][order], jnp.nan), q, jnp.nan),
-        rank=raw["rank"],
-        numerical_rank=raw["numerical_rank"],
-        cond=_cond(s, q),
-        singular_values=_pad(s, q, jnp.nan),
-    )
+    result, order, scale = _finish(raw, norms, q, q, dt)
+    modes = coords[:, order] * scale[None, :]
+    return dataclasses.replace(result, modes=modes)
 
 
 @functools.partial(jax.jit, static_argnames=("settings",))
@@ -391,21 +515,218 @@ def dmd(snapshots, settings: DMDSettings = DMDSettings(), dt=1.0) -> DMDResult: 
     return _dmd(snapshots, settings, dt)
 
 
-@functools.partial(jax.jit, static_argnames=("settings",))
-def dmd_batch(snapshots, settings: DMDSettings = DMDSettings(), dt=1.0) -> DMDResult:  # noqa: B008
+#: the modes' columns `dmd_batch` returns: all r_max = m-1 (NaN past each rank), or as many as the
+#: largest rank in the batch
+MODE_COLUMNS = ("all", "rank")
+
+
+def dmd_batch(
+    snapshots,
+    settings: DMDSettings = DMDSettings(),  # noqa: B008 (frozen, hashable)
+    dt=1.0,
+    *,
+    time_axis: int = -1,
+    mode_columns: str = "all",
+) -> DMDResult:
     """`dmd` over a batch of trials: (trials, n, m) -> a `DMDResult` with a leading trials axis.
 
-    `dt`: one sampling interval for all trials, or one per trial (shape (trials,)); default 1.
+    - `dt`: one sampling interval for all trials, or one per trial (shape (trials,)); default 1.
+    - `time_axis`: -1 (default) when the snapshots are the columns, (trials, n, m); -2 when they are
+      the rows, (trials, m, n) (a camera file's (frame, 3N) layout: no transposed copy is made). The
+      modes' rows follow the snapshots' rows either way, (trials, n, columns).
+    - `mode_columns`: "all" (default): the per-mode fields have the fixed length r_max = m-1, NaN
+      past each trial's rank, as `dmd`; "rank": they have as many columns as the largest `rank` in
+      the batch (at least 1), the rest of each trial NaN as before (a fixed `rank` r: r columns,
+      where "all" stores m-1).
 
-    `jax.jit(jax.vmap(dmd))` with `settings` static: one compile per (shape, settings). Runs on one
-    device (on the CPU, jaxlib's batched LAPACK calls spread the trials over the intra-op threads);
-    `dmd_sharded` splits the trials over devices instead. Same results as `dmd` per trial, to
-    rounding (batched matmuls may sum in another order).
+    Same results as `dmd` per trial, to rounding. On concrete arrays, svd-DMD runs the method of
+    snapshots batched (module docstring, "Numerics"): the Gram matrices $S^TS$ and the modes
+    $X(PW)$ as BLAS matrix products on the host, split over the cores, one BLAS thread each; the
+    symmetric eigensolves and the small reduced problems in one `jit(vmap)` XLA program; then the
+    trials the Gram test rejects again through the QR path (`jit(vmap)`, batches padded to a power
+    of two, so at most log2(trials) + 1 compiles per shape and settings). Inside a JAX transform
+    (traced snapshots or `dt`), and for the companion and exact methods, it is `jit(vmap(dmd))`:
+    one compile per (shape, settings), run on one device (jaxlib's batched LAPACK calls spread the
+    trials over XLA's intra-op threads); `dmd_sharded` splits the trials over devices instead.
     """
     if jnp.ndim(snapshots) != 3:
         raise ValueError(f"snapshots must be (trials, n, m), got {jnp.shape(snapshots)}")
+    if time_axis not in (-1, -2, 1, 2):
+        raise ValueError(f"time_axis must be -1 (columns) or -2 (rows), got {time_axis!r}")
+    if mode_columns not in MODE_COLUMNS:
+        raise ValueError(f"mode_columns must be one of {MODE_COLUMNS}, got {mode_columns!r}")
+    rows = time_axis in (-2, 1)
+    traced = isinstance(snapshots, jax.core.Tracer) or isinstance(dt, jax.core.Tracer)
+    trials = jnp.shape(snapshots)[0]
+    n, m = jnp.shape(snapshots)[1:][::-1] if rows else jnp.shape(snapshots)[1:]
+    if traced or not _uses_gram(settings, n, m - 1):
+        out = _vmapped(snapshots, settings, dt, rows=rows)
+        if mode_columns == "rank" and not traced:
+            out = _trim(jax.tree.map(np.asarray, out))
+        return out
+    if np.iscomplexobj(snapshots):
+        raise ValueError("snapshots must be real")
+    x = np.asarray(snapshots, np.float64)
+    frames = x if rows else np.swapaxes(x, 1, 2)  # (trials, m, n): a view
+    dt = np.broadcast_to(np.asarray(dt, np.float64), (trials,))
+    return _gram_batch(frames, settings, dt, mode_columns)
+
+
+@functools.partial(jax.jit, static_argnames=("settings", "rows", "path"))
+def _vmapped(snapshots, settings, dt, rows=False, path="auto"):
     dt = jnp.broadcast_to(jnp.asarray(dt, jnp.float64), jnp.shape(snapshots)[:1])
-    return jax.vmap(lambda s, d: _dmd(s, settings, d))(snapshots, dt)
+    S = jnp.swapaxes(snapshots, 1, 2) if rows else snapshots
+    return jax.vmap(lambda s, d: _dmd(s, settings, d, path))(S, dt)
+
+
+_PER_MODE = ("eigs", "modes", "amplitudes", "mode_norm", "frequency", "omega", "growth_rate")
+
+
+def _trim(result: DMDResult, width: int | None = None) -> DMDResult:
+    """The per-mode fields cut to `width` columns (default: the largest rank, at least 1)."""
+    if width is None:
+        width = max(int(np.max(result.rank, initial=0)), 1)
+    return dataclasses.replace(result, **{k: getattr(result, k)[..., :width] for k in _PER_MODE})
+
+
+def _workers() -> int:
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+#: trials per chunk of the host stages of `dmd_batch` (their temporaries stay in the caches)
+_CHUNK = 64
+
+
+def _in_chunks(fn, count: int, size: int = _CHUNK, offset: int = 0) -> None:
+    """fn(slice) over the trials offset..offset+count in chunks of at most `size` (their
+    temporaries stay small), on one thread per core (numpy's matrix products release the GIL)."""
+    edges = list(range(offset, offset + count, size)) + [offset + count]
+    chunks = [slice(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
+    workers = min(_workers(), len(chunks))
+    if workers <= 1:
+        for c in chunks:
+            fn(c)
+        return
+    with concurrent.futures.ThreadPoolExecutor(workers) as pool:
+        for done in [pool.submit(fn, c) for c in chunks]:
+            done.result()
+
+
+@functools.partial(jax.jit, static_argnames=("n", "settings"))
+def _gram_kernel(G, n: int, settings: DMDSettings):
+    """The method of snapshots on a batch of Gram matrices; the kept columns first."""
+
+    def one(g):
+        out = _gram_svd(g, n, settings)
+        first = jnp.argsort(~out["valid"], stable=True)
+        for k in ("eigenvalues", "b", "valid"):
+            out[k] = out[k][first]
+        out["C"] = out["C"][:, first]
+        return out
+
+    return jax.vmap(one)(G)
+
+
+@functools.partial(jax.jit, static_argnames=("q", "width"))
+def _finish_kernel(raw, norms, dt, q: int, width: int):
+    return jax.vmap(lambda r, nm, d: _finish(r, nm, q, width, d))(raw, norms, dt)
+
+
+class _Clock:
+    """Seconds since the last call, stored under a name (no-op without a dict)."""
+
+    def __init__(self, store: dict | None):
+        self.store, self.last = store, time.perf_counter()
+
+    def __call__(self, name: str) -> None:
+        now = time.perf_counter()
+        if self.store is not None:
+            self.store[name] = self.store.get(name, 0.0) + now - self.last
+        self.last = now
+
+
+def _gram_batch(
+    frames, settings: DMDSettings, dt, mode_columns: str, timings: dict | None = None
+) -> DMDResult:
+    """`dmd_batch` for svd on concrete (trials, m, n) snapshot rows (see its docstring);
+    `timings`, if given, gets the seconds of each stage."""
+    trials, m, n = frames.shape
+    q = m - 1
+    clock = _Clock(timings)
+    with one_blas_thread():
+        G = np.empty((trials, m, m))
+
+        def gram(c):
+            np.matmul(frames[c], np.swapaxes(frames[c], 1, 2), out=G[c])
+
+        _in_chunks(gram, trials)
+        clock("Gram matrices S^T S (numpy, threads)")
+        g = jax.tree.map(np.asarray, _gram_kernel(G, n, settings))
+        clock("eigensolves and reduced problems (XLA)")
+        ok = g["ok"]
+        bad = np.flatnonzero(~ok)
+        qr = None
+        if bad.size:
+            size = 1 << int(bad.size - 1).bit_length()  # a power of two: few compiles
+            pick = np.concatenate([bad, np.repeat(bad[:1], size - bad.size)])
+            qr = _vmapped(frames[pick], settings, dt[pick], rows=True, path="qr")
+            qr = jax.tree.map(lambda a: np.asarray(a)[: bad.size], qr)
+        clock(f"QR fallback ({bad.size} trials, XLA)")
+        r0 = g["C"].shape[-1]
+        if mode_columns == "all":
+            width = q
+        else:
+            ranks = np.concatenate([g["rank"][ok], qr.rank if qr is not None else []])
+            width = max(int(np.max(ranks, initial=0)), 1)
+        w = min(width, r0)
+        C = g["C"][:, :, :w]  # modes = X C: (trials, q, w), the kept columns first
+        raw = {k: g[k][:, :w] for k in ("eigenvalues", "b", "valid")}
+        raw.update({k: g[k] for k in ("rank", "s", "numerical_rank")})
+        modes = np.empty((trials, n, width), np.complex128)
+        parts = modes.view(np.float64).reshape(trials, n, width, 2)
+        size = min(_CHUNK, trials)
+        pieces = []  # (slice, the chunk's sorted fields)
+
+        def finish(c):
+            """X C for the trials c (a small temporary), the norms of its columns, the sorting of
+            each trial (XLA, chunks padded to one size: one compile) and the sorted unit modes."""
+            both = np.concatenate([C[c].real, C[c].imag], axis=2)
+            phi = np.matmul(np.swapaxes(frames[c, :q], 1, 2), both)  # (chunk, n, 2w)
+            sq = np.square(phi).sum(axis=1)
+            norms = np.sqrt(sq[:, :w] + sq[:, w:])
+            count = c.stop - c.start
+            pad = [(0, size - count)]
+
+            def padded(a):
+                return np.pad(a, pad + [(0, 0)] * (a.ndim - 1), mode="edge")
+
+            args = jax.tree.map(padded, ({k: v[c] for k, v in raw.items()}, norms, dt[c]))
+            result, order, scale = _finish_kernel(*args, q, width)
+            result = jax.tree.map(lambda a: np.asarray(a)[:count], result)
+            order, scale = np.asarray(order)[:count], np.asarray(scale)[:count]
+            idx = np.minimum(order, w - 1)[:, None, :]  # padded columns: NaN scale
+            for part in (0, 1):
+                picked = np.take_along_axis(phi[:, :, part * w : (part + 1) * w], idx, axis=2)
+                parts[c, :, :, part] = picked * scale[:, None, :]
+            pieces.append((c.start, result))
+
+        finish(slice(0, size))  # compiles the sorting once, before the threads start
+        if trials > size:
+            _in_chunks(finish, trials - size, size, offset=size)
+        pieces.sort(key=lambda p: p[0])
+        result = jax.tree.map(lambda *a: np.concatenate(a), *[p[1] for p in pieces])
+        clock("modes X C, their norms, sorting (numpy threads, XLA)")
+    result = dataclasses.replace(result, modes=modes)
+    if qr is not None:
+        for f in dataclasses.fields(result):
+            value = getattr(qr, f.name)
+            if f.name in _PER_MODE:
+                value = value[..., :width]
+            getattr(result, f.name)[bad] = value
+    return result
 
 
 @functools.lru_cache(maxsize=32)

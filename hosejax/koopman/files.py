@@ -9,15 +9,18 @@ trials stay one batch; how many is reported.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from hosejax.camera.pipeline import read_snapshots, snapshot_matrix
+from hosejax.camera.pipeline import read_snapshots
 from hosejax.errors import UserError
-from hosejax.koopman.dmd import DMDSettings, dmd_batch
-from hosejax.koopman.results import frequencies, mean_mode, warnings_for
+from hosejax.koopman.dmd import DMDSettings, dmd_batch, one_blas_thread
+from hosejax.koopman.results import warnings_by_trial
 
 LOGGER = logging.getLogger(__name__)
 
@@ -27,65 +30,97 @@ class KoopmanError(UserError, ValueError):
 
 
 def analyse(snapshot_path: Path, settings: DMDSettings) -> dict:
+    """Read a snapshot file and run `dmd_batch` on the points kept in every trial.
+
+    The snapshots go to the kernel as the file stores them, (trial, frame, point, xyz) read as
+    (trial, frame, 3N) rows (`time_axis=-2`: no transposed copy), so the modes' rows come out as
+    (point, xyz); `modes` here is (trial, coord, point, mode), a view in the layout of (5.25)'s
+    blocks. The per-mode arrays have as many columns as the largest rank kept (`mode_columns`
+    "rank"), not m-1.
+    """
     LOGGER.debug("reading %s", snapshot_path)
+    no_hugepage_stalls()
     snaps = read_snapshots(snapshot_path)
     xyz, valid = snaps["xyz"], snaps["valid"]
     ntrial, nframe, npoint, _ = xyz.shape
     if nframe < 3:
         raise KoopmanError(f"{snapshot_path}: {nframe} frames; DMD needs at least 3")
-    keep = np.all(valid, axis=(0, 1)) & np.all(np.isfinite(xyz), axis=(0, 1, 3))  # (point,)
+    # one pass over the snapshots: the frame sums give the mean shape and, summed over the trials,
+    # which points are finite everywhere (a NaN or inf anywhere makes its sum non-finite; only
+    # then, or on overflow, is the exact check made)
+    frame_sum = np.add.reduce(xyz, axis=1)  # (trial, point, 3)
+    finite = np.all(np.isfinite(np.add.reduce(frame_sum, axis=0)), axis=-1)
+    if not finite.all():
+        finite = np.all(np.isfinite(xyz), axis=(0, 1, 3))
+    keep = np.all(valid, axis=(0, 1)) & finite  # (point,)
     if keep.sum() < 2:
         raise KoopmanError(
             f"{snapshot_path}: only {int(keep.sum())} of {npoint} points are tracked in every frame; "
             "track fewer --points, or check the frames where the tube is lost"
         )
-    kept = xyz if keep.all() else xyz[:, :, keep, :]  # no copy when every point is kept
-    X = snapshot_matrix(kept)  # (trial, 3N, frame)
+    every = bool(keep.all())
+    kept = xyz if every else np.ascontiguousarray(xyz[:, :, keep, :])  # no copy when all are kept
+    npts = int(keep.sum())
+    mean = frame_sum / nframe if every else np.mean(kept, axis=1)
+    rows = kept.reshape(ntrial, nframe, 3 * npts)  # snapshot rows, (point, xyz) within a row
     LOGGER.info(
         "%s DMD of %d trial(s) in one batch: %s x %s snapshot matrices, truncation %s",
         settings.method,
         ntrial,
-        f"{X.shape[1]:,}",
-        f"{X.shape[2]:,}",
+        f"{rows.shape[2]:,}",
+        f"{rows.shape[1]:,}",
         settings.truncation,
     )
     with one_blas_thread():  # the LAPACK calls run the batch on XLA's threads (see the function)
-        result = {k: np.asarray(v) for k, v in dmd_batch(X, settings).items()}
-    freq = {k: np.asarray(v) for k, v in frequencies(result["eigenvalues"], snaps["dt"]).items()}
-    mean = np.asarray(mean_mode(result["eigenvalues"]))
-    warnings = []
-    for t in range(ntrial):
-        one = {k: v[t] for k, v in result.items()}
-        warnings.append([f"trial {t}: {w}" for w in warnings_for(one, snaps["dt"], settings)])
+        out = dmd_batch(rows, settings, snaps["dt"], time_axis=-2, mode_columns="rank")
+        result = {k: np.asarray(v) for k, v in out.items()}
+    width = result["eigenvalues"].shape[1]
+    # (trial, point, coord, mode) -> (trial, coord, point, mode): a view
+    result["modes"] = result["modes"].reshape(ntrial, npts, 3, width).transpose(0, 2, 1, 3)
+    labels = [f"trial {t}" for t in range(ntrial)]
     return {
         **result,
-        **freq,
-        "mean_mode": mean,
+        "omega": np.asarray(out.omega).imag,  # Im(log lambda)/dt (5.26)
+        "hz": np.asarray(out.frequency),
+        "growth": np.asarray(out.growth_rate),
+        "mean_mode": mean_mode_of(result["eigenvalues"]),
         "points_kept": np.flatnonzero(keep),
         "n_points": npoint,
         "dt": snaps["dt"],
         "units": snaps["units"],
-        "warnings": warnings,
+        "warnings": warnings_by_trial(result, snaps["dt"], settings, labels),
         # (trial, point, 3): the mean shape (the kept points are finite in every frame: no NaN)
-        "xyz_mean": np.mean(kept, axis=1),
+        "xyz_mean": mean,
         "source": str(snapshot_path),
     }
 
 
-def one_blas_thread():
-    """A context in which the BLAS/LAPACK libraries loaded in this process use one thread each.
+def no_hugepage_stalls() -> bool:
+    """Turn off numpy's transparent-huge-page hint (MADV_HUGEPAGE on every large array) where the
+    Linux kernel compacts memory for such pages when they are first touched (THP "defrag" set to
+    "always" or "madvise"); returns whether it did.
 
-    jaxlib's CPU LAPACK kernels (QR, SVD, eig of the DMD) take their routines from scipy's OpenBLAS
-    and split a batch of trials over XLA's intra-op threads, one matrix per call. With OpenBLAS's
-    own threads on as well, every small call wakes its threads and the 2 x 2 threads fight over the
-    cores: measured on 512 trials of (600, 69) on 2 cores, the batched QR ran 26 times slower
-    (22 instead of 580 QRs/s), and `hosejax koopman` on 4096 trials took minutes instead of
-    seconds (threadpoolctl sets the limit).
-    """
-    import scipy.linalg  # noqa: F401 (loads the OpenBLAS jaxlib's LAPACK kernels use, to limit it too)
-    from threadpoolctl import threadpool_limits
+    This command allocates a few GB of fresh arrays (the snapshots, the modes), and on such a kernel
+    each 2 MB page waits for compaction: measured on the 2-core test machine, the first touch of a
+    1 GB array took 2.4 s with the hint and 0.7 s without, and reading the 1.4 GB snapshot file of
+    4096 trials 5.8 s (of which 0.3 s reading the data into memory already touched). Without the
+    hint the kernel maps 4 kB pages (still huge pages under defrag "always")."""
+    try:
+        with open("/sys/kernel/mm/transparent_hugepage/defrag") as f:
+            mode = f.read()
+        from numpy._core.multiarray import _set_madvise_hugepage
+    except (OSError, ImportError):
+        return False
+    if "[always]" not in mode and "[madvise]" not in mode:
+        return False
+    _set_madvise_hugepage(False)
+    return True
 
-    return threadpool_limits(limits=1, user_api="blas")
+
+def mean_mode_of(eigenvalues: np.ndarray) -> np.ndarray:
+    """`hosejax.koopman.mean_mode` in numpy: per trial the index of the eigenvalue closest to 1."""
+    distance = np.abs(eigenvalues - 1.0)
+    return np.argmin(np.where(np.isnan(distance), np.inf, distance), axis=-1)
 
 
 def write_koopman(path: Path, a: dict, settings: DMDSettings, force: bool = False) -> Path:
@@ -96,8 +131,9 @@ def write_koopman(path: Path, a: dict, settings: DMDSettings, force: bool = Fals
     eig = a["eigenvalues"]
     ntrial, nmode = eig.shape
     npts = len(a["points_kept"])
-    modes = a["modes"].reshape(ntrial, 3, npts, nmode)  # rows of (5.25): x block, y block, z block
-    with h5files.atomic_h5(path) as f:
+    modes = a["modes"]  # (trial, coord, point, mode)
+    assert modes.shape == (ntrial, 3, npts, nmode), modes.shape
+    with _atomic_h5_on_disk(path, _stored_bytes(a)) as f:
         h5files.provenance(f, "koopman")
         h5files.dimension(f, "trial", np.arange(ntrial), long_name="trial")
         h5files.dimension(
@@ -105,7 +141,8 @@ def write_koopman(path: Path, a: dict, settings: DMDSettings, force: bool = Fals
             "mode",
             np.arange(nmode),
             long_name="Koopman mode",
-            comment="by descending mode norm (NaN-padded past the rank)",
+            comment="by descending mode norm; as many as the largest rank kept (NaN past each "
+            "trial's rank)",
         )
         h5files.dimension(f, "coord", np.array(["x", "y", "z"]), long_name="Cartesian component")
         h5files.dimension(
@@ -229,3 +266,47 @@ def _truncation_text(s: DMDSettings) -> str:
     if s.auto:
         return "optimal hard threshold (Gavish-Donoho)"
     return "none"
+
+
+def _stored_bytes(a: dict) -> int:
+    """About the size of koopman.h5: its arrays, plus 1 MiB for the metadata."""
+    arrays = (
+        "eigenvalues",
+        "modes",
+        "amplitudes",
+        "mode_norms",
+        "omega",
+        "hz",
+        "growth",
+        "xyz_mean",
+    )
+    return sum(np.asarray(a[k]).nbytes for k in arrays) + (1 << 20)
+
+
+@contextlib.contextmanager
+def _atomic_h5_on_disk(path: Path, nbytes: int):
+    """`hosejax.h5files.atomic_h5` for large files: the same guarantees (a failure leaves no file and
+    an earlier one unchanged; a full disk is one `DiskSpaceError`, checked against the free space
+    first), but HDF5 writes a temporary file beside `path` itself (renamed into place at the end)
+    instead of building the file in memory and copying it out: for 4096 trials of (600, 69) at
+    rank 10 (400 MB of modes) that copy took longer than the DMD."""
+    import h5py
+
+    from hosejax import limits
+
+    path = Path(path)
+    limits.check_disk(path, nbytes, "the file")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    unchanged = (
+        "nothing was written (an earlier file of that name is unchanged): free space or write it "
+        "elsewhere (--out)"
+    )
+    try:
+        with limits.disk_full_is_one_line(path, unchanged, nbytes):
+            with h5py.File(tmp, "w") as f:
+                yield f
+            os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)

@@ -25,6 +25,8 @@ __all__ = [
     "mean_mode",
     "reconstruct",
     "warnings_for",
+    "warnings_by_trial",
+    "leading_modes",
     "COMPANION_COND_LIMIT",
 ]
 
@@ -74,7 +76,10 @@ class DMDResult(Mapping):
     `frequency`; see the note on `growth_rate`).
 
     The per-mode fields have the fixed length $r_{\max} = m-1$ along the mode axis (so that trials of
-    one shape vmap together), NaN beyond `rank`, modes sorted by descending `mode_norm`:
+    one shape vmap together; `dmd_batch(..., mode_columns="rank")`: the largest `rank` of the batch
+    instead), NaN beyond `rank`, modes sorted by descending `mode_norm`. A mode and its amplitude
+    are each fixed up to a common phase (as eigenvectors are): `amplitudes[j] * modes[:, j]` is
+    unique:
 
     - `eigs` (r_max,) complex128: the discrete-time eigenvalues $\lambda_j$ (Ritz values for
       companion), so that $x_k \approx \sum_j b_j \lambda_j^k \phi_j$;
@@ -245,6 +250,26 @@ def warnings_for(
       (capped);
     - non-finite eigenvalues (NaN/inf in the data, or a singular solve).
     """
+    return [
+        w
+        for ws in warnings_by_trial(
+            result, dt, settings, labels, nyquist_margin=nyquist_margin, nyquist_share=nyquist_share
+        )
+        for w in ws
+    ]
+
+
+def warnings_by_trial(
+    result: DMDResult | Mapping,
+    dt: float,
+    settings: DMDSettings | None = None,
+    labels: Sequence[str] | None = None,
+    *,
+    nyquist_margin: float = 0.05,
+    nyquist_share: float = 0.05,
+) -> list[list[str]]:
+    """`warnings_for`, one list per trial (one list for a single trial). The tests are made on all
+    trials at once (numpy); the messages are written for the trials where one fires."""
     if not dt > 0:
         raise ValueError(f"the sampling interval dt must be > 0, got {dt}")
     r = {k: np.asarray(v) for k, v in result.items()}
@@ -261,76 +286,148 @@ def warnings_for(
         settings.rank is None and settings.energy is None and not settings.auto
     )
     nyquist_hz = 1.0 / (2.0 * dt)
-    out = []
-    for i, name in enumerate(labels):
-        rank = int(r["rank"][i])
-        nrank = int(r["numerical_rank"][i])
-        cond = float(r["cond"][i])
-        lam = r["eigenvalues"][i, :rank]
-        norms = r["mode_norms"][i, :rank]
-        if rank == 0:
-            out.append(
-                f"{name}: the snapshot matrix is zero (numerical rank 0): DMD found no modes; "
-                "check the input data"
-            )
-            continue
-        if not np.all(np.isfinite(lam)):
-            bad = int(np.sum(~np.isfinite(lam)))
-            fix = (
-                "the companion normal equations (5.22) are singular: use --method svd --rank auto"
-                if method == "companion"
-                else "check the snapshots for NaN/inf"
-            )
-            out.append(f"{name}: {bad} of {rank} eigenvalues are not finite; {fix}")
-        if method == "companion" and (
-            not math.isfinite(cond) or cond**2 * _EPS > COMPANION_COND_LIMIT
-        ):
-            if math.isfinite(cond):
-                detail = (
-                    f"cond(K) = {cond:.2g}, so the normal equations (5.22) have condition number "
-                    f"cond**2 = {cond**2:.2g} and lose ~{min(16, math.log10(cond**2)):.0f} of 16 digits"
-                )
-            else:
-                detail = "its columns are linearly dependent (cond(K) = inf), so (5.22) is singular"
-            out.append(
-                f"{name}: the snapshot matrix K (numerical rank {nrank} of {rmax} columns) is too "
-                f"ill-conditioned for the companion method: {detail}; its Ritz values and modes are "
-                "not reliable. Use --method svd --rank auto (SVD-based DMD with the optimal hard "
-                "threshold)"
-            )
-        if method in ("svd", "exact"):
-            if settings.rank is not None and nrank < settings.rank:
-                out.append(
-                    f"{name}: rank {settings.rank} was requested but the snapshot matrix has "
-                    f"numerical rank {nrank}: DMD used rank {rank}; ask for --rank {max(nrank, 1)} "
-                    "or less (or --rank auto)"
-                )
-            elif untruncated and rank > 0:
-                s = r["singular_values"][i]
-                spread = float(s[0] / s[rank - 1]) if s[rank - 1] > 0 else math.inf
-                if spread > KEPT_SPREAD_LIMIT:
-                    out.append(
-                        f"{name}: the snapshot matrix is nearly rank-deficient (numerical rank "
-                        f"{nrank} of {rmax} columns): the untruncated DMD kept all {rank} "
-                        f"directions above rounding, down to s_{rank}/s_1 = {1 / spread:.1e}, and "
-                        "divides by those singular values, so its smallest modes are amplified "
-                        "noise; truncate with --rank auto (or --rank N / --energy E)"
-                    )
-        finite = np.isfinite(lam)
-        hz = np.abs(np.angle(lam[finite])) / (2.0 * np.pi * dt)
-        # only modes that matter: at least `nyquist_share` of the largest mode other than the mean
-        # (noise fills the whole band, Nyquist included, with tiny modes)
-        fn = norms[finite]
-        others = np.abs(lam[finite] - 1.0) > 1e-6
-        scale = np.max(fn[others]) if np.any(others) else np.max(fn, initial=0.0)
-        near = (hz >= (1.0 - nyquist_margin) * nyquist_hz) & (fn >= nyquist_share * scale)
-        if np.any(near):
-            j = int(np.argmax(np.where(near, norms[finite], -np.inf)))
-            out.append(
-                f"{name}: {int(near.sum())} mode(s) within {nyquist_margin:.0%} of the Nyquist "
-                f"frequency {nyquist_hz:.4g} Hz (pi/dt = {np.pi / dt:.4g} rad/s for dt = {dt:g} s), "
-                f"the largest at {hz[j]:.4g} Hz (|lambda| = {abs(lam[finite][j]):.3g}, mode norm "
-                f"{norms[finite][j]:.3g}): it may be aliased from a faster motion; sample faster "
-                "(smaller dt) to resolve it"
-            )
+    flagged = _may_warn(r, dt, settings, method, untruncated, nyquist_margin, nyquist_share)
+    out = [[] for _ in range(trials)]
+    for i in np.flatnonzero(flagged):
+        name = labels[i]
+        out[i] = _trial_warnings(
+            r,
+            int(i),
+            name,
+            dt,
+            settings,
+            method,
+            untruncated,
+            nyquist_hz,
+            rmax,
+            nyquist_margin,
+            nyquist_share,
+        )
     return out
+
+
+def _may_warn(r, dt, settings, method, untruncated, nyquist_margin, nyquist_share) -> np.ndarray:
+    """(trials,) bool: the trials for which a check of `_trial_warnings` may fire (all at once)."""
+    lam, norms = r["eigenvalues"], r["mode_norms"]
+    rank, nrank, cond = r["rank"].astype(int), r["numerical_rank"].astype(int), r["cond"]
+    kept = np.arange(lam.shape[1])[None, :] < rank[:, None]
+    finite = np.isfinite(lam) & kept
+    flag = (rank == 0) | np.any(kept & ~np.isfinite(lam), axis=1)
+    if method == "companion":
+        with np.errstate(over="ignore", invalid="ignore"):
+            flag |= ~np.isfinite(cond) | (cond**2 * _EPS > COMPANION_COND_LIMIT)
+    if method in ("svd", "exact"):
+        if settings.rank is not None:
+            flag |= nrank < settings.rank
+        elif untruncated:
+            s = r["singular_values"]
+            last = np.take_along_axis(s, np.maximum(rank - 1, 0)[:, None], axis=1)[:, 0]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                flag |= (rank > 0) & ~(s[:, 0] <= KEPT_SPREAD_LIMIT * last)
+    nyquist_hz = 1.0 / (2.0 * dt)
+    safe = np.where(finite, lam, 0.0)
+    hz = np.abs(np.angle(safe)) / (2.0 * np.pi * dt)
+    fn = np.where(finite, norms, -np.inf)
+    others = finite & (np.abs(safe - 1.0) > 1e-6)
+    scale = np.where(
+        np.any(others, axis=1),
+        np.max(np.where(others, fn, -np.inf), axis=1),
+        np.maximum(np.max(fn, axis=1, initial=-np.inf), 0.0),
+    )
+    near = (
+        finite
+        & (hz >= (1.0 - nyquist_margin) * nyquist_hz)
+        & (fn >= nyquist_share * scale[:, None])
+    )
+    return flag | np.any(near, axis=1)
+
+
+def _trial_warnings(
+    r, i, name, dt, settings, method, untruncated, nyquist_hz, rmax, nyquist_margin, nyquist_share
+) -> list[str]:
+    out = []
+    rank = int(r["rank"][i])
+    nrank = int(r["numerical_rank"][i])
+    cond = float(r["cond"][i])
+    lam = r["eigenvalues"][i, :rank]
+    norms = r["mode_norms"][i, :rank]
+    if rank == 0:
+        out.append(
+            f"{name}: the snapshot matrix is zero (numerical rank 0): DMD found no modes; "
+            "check the input data"
+        )
+        return out
+    if not np.all(np.isfinite(lam)):
+        bad = int(np.sum(~np.isfinite(lam)))
+        fix = (
+            "the companion normal equations (5.22) are singular: use --method svd --rank auto"
+            if method == "companion"
+            else "check the snapshots for NaN/inf"
+        )
+        out.append(f"{name}: {bad} of {rank} eigenvalues are not finite; {fix}")
+    if method == "companion" and (not math.isfinite(cond) or cond**2 * _EPS > COMPANION_COND_LIMIT):
+        if math.isfinite(cond):
+            detail = (
+                f"cond(K) = {cond:.2g}, so the normal equations (5.22) have condition number "
+                f"cond**2 = {cond**2:.2g} and lose ~{min(16, math.log10(cond**2)):.0f} of 16 digits"
+            )
+        else:
+            detail = "its columns are linearly dependent (cond(K) = inf), so (5.22) is singular"
+        out.append(
+            f"{name}: the snapshot matrix K (numerical rank {nrank} of {rmax} columns) is too "
+            f"ill-conditioned for the companion method: {detail}; its Ritz values and modes are "
+            "not reliable. Use --method svd --rank auto (SVD-based DMD with the optimal hard "
+            "threshold)"
+        )
+    if method in ("svd", "exact"):
+        if settings.rank is not None and nrank < settings.rank:
+            out.append(
+                f"{name}: rank {settings.rank} was requested but the snapshot matrix has "
+                f"numerical rank {nrank}: DMD used rank {rank}; ask for --rank {max(nrank, 1)} "
+                "or less (or --rank auto)"
+            )
+        elif untruncated and rank > 0:
+            s = r["singular_values"][i]
+            spread = float(s[0] / s[rank - 1]) if s[rank - 1] > 0 else math.inf
+            if spread > KEPT_SPREAD_LIMIT:
+                out.append(
+                    f"{name}: the snapshot matrix is nearly rank-deficient (numerical rank "
+                    f"{nrank} of {rmax} columns): the untruncated DMD kept all {rank} "
+                    f"directions above rounding, down to s_{rank}/s_1 = {1 / spread:.1e}, and "
+                    "divides by those singular values, so its smallest modes are amplified "
+                    "noise; truncate with --rank auto (or --rank N / --energy E)"
+                )
+    finite = np.isfinite(lam)
+    hz = np.abs(np.angle(lam[finite])) / (2.0 * np.pi * dt)
+    # only modes that matter: at least `nyquist_share` of the largest mode other than the mean
+    # (noise fills the whole band, Nyquist included, with tiny modes)
+    fn = norms[finite]
+    others = np.abs(lam[finite] - 1.0) > 1e-6
+    scale = np.max(fn[others]) if np.any(others) else np.max(fn, initial=0.0)
+    near = (hz >= (1.0 - nyquist_margin) * nyquist_hz) & (fn >= nyquist_share * scale)
+    if np.any(near):
+        j = int(np.argmax(np.where(near, norms[finite], -np.inf)))
+        out.append(
+            f"{name}: {int(near.sum())} mode(s) within {nyquist_margin:.0%} of the Nyquist "
+            f"frequency {nyquist_hz:.4g} Hz (pi/dt = {np.pi / dt:.4g} rad/s for dt = {dt:g} s), "
+            f"the largest at {hz[j]:.4g} Hz (|lambda| = {abs(lam[finite][j]):.3g}, mode norm "
+            f"{norms[finite][j]:.3g}): it may be aliased from a faster motion; sample faster "
+            "(smaller dt) to resolve it"
+        )
+    return out
+
+
+def leading_modes(eig: np.ndarray, norms: np.ndarray, mean: int, k: int = 4) -> list[int]:
+    """The k leading modes by norm, skipping the mean mode and the second of each conjugate pair
+    (the command's summary and the figures mark the same ones)."""
+    order = [j for j in np.argsort(-np.nan_to_num(norms, nan=-np.inf)) if np.isfinite(eig[j])]
+    chosen: list[int] = []
+    for j in order:
+        if j == mean:
+            continue
+        if any(abs(eig[j] - np.conj(eig[i])) < 1e-8 * max(1.0, abs(eig[i])) for i in chosen):
+            continue
+        chosen.append(int(j))
+        if len(chosen) == k:
+            break
+    return chosen

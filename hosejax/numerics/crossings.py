@@ -22,6 +22,20 @@ precision. Two steps, both pure JAX (`jit` and `vmap` them freely; nothing here 
    `lax.fori_loop`, the same work for every item of a batch) is as good as stopping at the ulp. A crossing
    is reported as the midpoint $\tfrac12(lo + hi)$ of the final bracket (`midpoint`).
 
+`illinois` refines a bracket of a sampled *value* $g$ (not only its side) to the same one-ulp bracket
+with far fewer evaluations: regula falsi with the Illinois modification (Dowell & Jarratt 1971): the next
+point is where the chord through $(lo, g_{lo})$ and $(hi, g_{hi})$ crosses zero; the end on the new
+point's side moves there, and when the same end moves twice in a row the stored value at the other end
+is halved, so that the far end moves too (convergence of order about 1.44 at a simple root, against
+bisection's one bit per step). Safeguards keep bisection's guarantee: the midpoint replaces the chord's
+point when that is not finite, when the same end has moved three times running, and when the bracket
+did not halve over the last two steps (so it halves at least every third step). The sides, the invariant and the stopping rule are bisection's (the side
+is $g > 0$); the loop ends when the bracket is `ulps` ulp wide (4: the reported midpoint is within 2 ulp
+of the change) or after `iterations` steps. The chord's point is kept half that width away from the ends,
+so that once one end is that close to the change the next point falls beyond it and the other end moves
+in (as Brent's method steps by its tolerance). The result differs from bisection's by those few ulp,
+and where $g$ changes side more than once inside the bracket.
+
 `bisect_tracking` carries a state along at both ends (e.g. the equilibrium followed from the samples
 while the parameter moves, as a Newton guess): ``step(m, state_lo, state_hi) -> (side, state_m)``, and
 the state at $m$ replaces the state of the end that $m$ replaces. A step may report that it failed
@@ -55,6 +69,7 @@ __all__ = [
     "brackets",
     "bisect",
     "bisect_tracking",
+    "illinois",
     "midpoint",
 ]
 
@@ -190,6 +205,50 @@ def bisect_tracking(
             0, iterations, lambda _, c: advance(*c), init
         )
     return Bisection(lo, hi, s_lo, s_hi, steps)
+
+
+def illinois(fn: Callable, lo, hi, g_lo, g_hi, iterations: int = 100, ulps: int = 4):
+    """Refine the bracket [lo, hi] of a change of side of ``fn(v) > 0`` (`g_lo` = fn(lo) and `g_hi` =
+    fn(hi) on opposite sides) by the Illinois method (module doc) until it is at most `ulps` ulp wide
+    (or after `iterations` steps); returns (lo, hi, steps), the final bracket with
+    ``fn(lo) > 0 == g_lo > 0`` and the number of evaluations of `fn`. `fn` maps a scalar to a scalar
+    (``vmap`` for batches)."""
+    side_lo = g_lo > 0
+    dtype = jnp.result_type(lo, hi, g_lo, g_hi)
+    eps = jnp.finfo(dtype).eps
+
+    def width_tol(a, b):
+        return ulps * eps * jnp.maximum(jnp.abs(a), jnp.abs(b)) + jnp.finfo(dtype).tiny
+
+    def cond(c):
+        i, a, b = c[0], c[1], c[2]
+        return (i < iterations) & (jnp.abs(b - a) > width_tol(a, b))
+
+    def body(c):
+        # run: +k / -k = the lo / hi end moved k times running; w1, w2: the width 1 and 2 steps ago
+        i, a, b, ga, gb, run, w1, w2 = c
+        left, right = jnp.minimum(a, b), jnp.maximum(a, b)
+        # the chord's zero, kept half the final width away from the ends: once one end is that
+        # close to the change, the next point falls beyond it and the other end moves in
+        nudge = 0.5 * width_tol(a, b)
+        chord = jnp.clip(a + (ga / (ga - gb)) * (b - a), left + nudge, right - nudge)
+        use_chord = jnp.isfinite(chord) & (jnp.abs(run) < 3) & (right - left <= 0.5 * w2)
+        x = jnp.where(use_chord, chord, midpoint(a, b))
+        gx = fn(x)
+        move_lo = (gx > 0) == side_lo
+        run = jnp.where(move_lo, jnp.maximum(run, 0) + 1, jnp.minimum(run, 0) - 1)
+        a, ga = jnp.where(move_lo, x, a), jnp.where(move_lo, gx, ga)
+        b, gb = jnp.where(move_lo, b, x), jnp.where(move_lo, gb, gx)
+        # Illinois: the same end moved again -> halve the value kept at the other end
+        gb = jnp.where(run >= 2, 0.5 * gb, gb)
+        ga = jnp.where(run <= -2, 0.5 * ga, ga)
+        return i + 1, a, b, ga, gb, run, right - left, w1
+
+    lo, hi, g_lo, g_hi = (jnp.asarray(v, dtype) for v in (lo, hi, g_lo, g_hi))
+    inf = jnp.asarray(jnp.inf, dtype)
+    init = (jnp.int32(0), lo, hi, g_lo, g_hi, jnp.int32(0), inf, inf)
+    steps, lo, hi, *_ = jax.lax.while_loop(cond, body, init)
+    return lo, hi, steps
 
 
 def bisect(pred: Callable, lo, hi, iterations: int, side_lo=None, *, stop_at_ulp: bool = False):

@@ -20,6 +20,7 @@ import h5py
 import numpy as np
 
 from hosejax import drawing as common
+from hosejax.koopman.results import leading_modes
 
 LEADING_COLORS = (
     common.OKABE_ITO["blue"],
@@ -36,21 +37,6 @@ def is_koopman(path: Path) -> bool:
             return f.attrs.get("hosejax_kind") == "koopman"
     except OSError:
         return False
-
-
-def leading_modes(eig: np.ndarray, norms: np.ndarray, mean: int, k: int = 4) -> list[int]:
-    """The k leading modes by norm, skipping the mean mode and the second of each conjugate pair."""
-    order = [j for j in np.argsort(-np.nan_to_num(norms, nan=-np.inf)) if np.isfinite(eig[j])]
-    chosen: list[int] = []
-    for j in order:
-        if j == mean:
-            continue
-        if any(abs(eig[j] - np.conj(eig[i])) < 1e-8 * max(1.0, abs(eig[i])) for i in chosen):
-            continue
-        chosen.append(int(j))
-        if len(chosen) == k:
-            break
-    return chosen
 
 
 def marked_modes(eig, norms, hz, mean: int, k: int = 4) -> list[int]:

@@ -148,7 +148,9 @@ def _parse_trajectories(ctx: Reader, data) -> TrajectorySpec:
         diverge_xdot=ctx.positive((*path, "diverge_xdot"), block.get("diverge_xdot", 1e4)),
         singular_tol=ctx.positive((*path, "singular_tol"), block.get("singular_tol", 1e-3)),
         settle_tol=ctx.positive((*path, "settle_tol"), block.get("settle_tol", 1e-3)),
-        chunk=ctx.whole((*path, "chunk"), block.get("chunk", 1024), 1),
+        # trajectories per kernel call: several times the lean solver's 512 lanes per device, so
+        # that lanes whose trajectory ends take the next one (hosejax.integrate.batched_rk)
+        chunk=ctx.whole((*path, "chunk"), block.get("chunk", 8192), 1),
     )
 
 

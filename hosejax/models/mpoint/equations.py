@@ -38,6 +38,7 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from hosejax.models.tube3.params import Tube3Params
 from hosejax.numerics import linear
@@ -53,8 +54,11 @@ __all__ = [
     "mass_matrix",
     "vector_field",
     "steady_residual",
+    "steady_jacobian",
     "linearization",
     "leading_eigenvalue",
+    "analyze",
+    "analyze_batch",
 ]
 
 CLOSURES = ("uniform", "momentum")
@@ -191,17 +195,51 @@ def steady_residual(model: MPoint, x, p: Tube3Params):
     return (E[1:] - E[:-1]) * p.T**2 / (p.rho * p.F1 * p.h)
 
 
+def _steady_pattern(d: int):
+    r"""(colour of each column, the structural nonzeros (d, d)) of the Jacobian of `steady_residual`.
+
+    At rest $E_i$ depends on $\kappa_i$ (dof $x_i$, 0-based) and, through $u_i = F_0u_0/F_i$ (and for
+    `momentum` $\mu_i$, through $\Pi_0$), on $\kappa_0$ (dof $x_0$) only, so row $k$ of
+    $\partial(E_{k+1} - E_k)/\partial x$ is nonzero in columns $0, k, k+1$ alone: column 0 is one colour,
+    the odd and the even columns $\ge 1$ two more (no row meets two columns of one colour)."""
+    j = np.arange(d)
+    colour = np.where(j == 0, 0, np.where(j % 2 == 1, 1, 2))
+    k = j[:, None]
+    pattern = (j[None, :] == 0) | (j[None, :] == k) | (j[None, :] == k + 1)
+    return colour, pattern
+
+
+def steady_jacobian(model: MPoint, x, p: Tube3Params):
+    r"""$\partial R(x, 0, 0)/\partial x$ from three JVPs of `steady_residual` (a coloured Jacobian: the
+    sparsity of (4.9) at rest, see `_steady_pattern`), instead of the d of `jax.jacfwd`. The same numbers
+    as `jax.jacfwd` (the other columns of a colour contribute exact zeros; the tests check)."""
+    x = jnp.asarray(x, jnp.float64)
+    d = x.shape[0]
+    colour, pattern = _steady_pattern(d)
+    if d < 3:
+        return jax.jacfwd(lambda z: steady_residual(model, z, p))(x)
+    masks = np.stack([colour == c for c in range(3)])  # (3, d): the tangents
+    fn = lambda z: steady_residual(model, z, p)  # noqa: E731
+    # row c of the compressed Jacobian is J @ t_c; entry (k, j) of J is its entry k, c = colour(j)
+    compressed = jax.vmap(lambda t: jax.jvp(fn, (x,), (t,))[1])(jnp.asarray(masks, jnp.float64))
+    spread = jnp.asarray(pattern[None] & masks[:, None, :], jnp.float64)  # (3, d, d)
+    return jnp.sum(compressed[:, :, None] * spread, axis=0)
+
+
 # ---- equilibria and their stability ------------------------------------------------------------
 
 
 def linearization(model: MPoint, x, p: Tube3Params):
     r"""The Jacobian of the first-order system at an equilibrium x (where R(x, 0, 0) = 0):
     $\begin{pmatrix}0 & I\\ -M^{-1}K & -M^{-1}C\end{pmatrix}$ with $K = \partial R/\partial x$,
-    $C = \partial R/\partial x'$, $M = \partial R/\partial x''$ at (x, 0, 0), by one `jacfwd` of the
-    residual (the derivative of M multiplies R = 0). Equal to `jax.jacfwd` of `vector_field` there, at a
-    fraction of its cost."""
-    M, C, K = linear.residual_matrices(lambda a, b, c: residual(model, a, b, c, p), x, model.dof)
-    return linear.first_order(M, C, K)
+    $C = \partial R/\partial x'$, $M = \partial R/\partial x''$ at (x, 0, 0): C and M from one `jacfwd`
+    of the residual (4.9) in (x', x'') (the derivative of M multiplies R = 0), K from the coloured
+    `steady_jacobian` (R(x, 0, 0) is `steady_residual`). Equal to `jax.jacfwd` of `vector_field` there,
+    at a fraction of its cost."""
+    d = model.dof
+    x = jnp.asarray(x, jnp.float64)
+    jac = jax.jacfwd(lambda v: residual(model, x, v[:d], v[d:], p))(jnp.zeros(2 * d))
+    return linear.first_order(jac[:, d:], jac[:, :d], steady_jacobian(model, x, p))
 
 
 def leading_eigenvalue(model: MPoint, x, p: Tube3Params):
@@ -209,19 +247,8 @@ def leading_eigenvalue(model: MPoint, x, p: Tube3Params):
     return linear.leading(jnp.linalg.eigvals(linearization(model, x, p)))
 
 
-def analyze(model: MPoint, p: Tube3Params, starts, search) -> dict:
-    """Every real equilibrium in the search box and its linear stability, at one parameter point.
-
-    Returns a dict of fixed-size arrays (pad: NaN, or -1 for `stable`): `x` (max_roots, n-1), `residual`
-    (max_roots,), `eig_re`, `eig_im` (max_roots, 2(n-1)) the eigenvalues of the autodiff Jacobian of
-    the first-order system by descending real part, `stable` (max_roots,) int8 (1 if every Re < 0),
-    `count` (distinct equilibria found) and `converged` (starts that converged). x = 0 is always
-    branch 0. Pure: vmap it over parameter points.
-    """
-    from hosejax.numerics.roots import find_roots
-
-    d = model.dof
-    roots = find_roots(lambda x: steady_residual(model, x, p), starts, search, first=jnp.zeros(d))
+def _stability(model: MPoint, roots, p: Tube3Params) -> dict:
+    """The `analyze` dict of one point from its Roots: eigenvalues of `linearization` at every slot."""
     found = jnp.isfinite(roots.x[:, 0])
 
     def eigen(x):
@@ -242,6 +269,48 @@ def analyze(model: MPoint, p: Tube3Params, starts, search) -> dict:
         "count": roots.count,
         "converged": roots.converged,
     }
+
+
+def analyze(model: MPoint, p: Tube3Params, starts, search) -> dict:
+    """Every real equilibrium in the search box and its linear stability, at one parameter point.
+
+    Returns a dict of fixed-size arrays (pad: NaN, or -1 for `stable`): `x` (max_roots, n-1), `residual`
+    (max_roots,), `eig_re`, `eig_im` (max_roots, 2(n-1)) the eigenvalues of the autodiff Jacobian of
+    the first-order system by descending real part, `stable` (max_roots,) int8 (1 if every Re < 0),
+    `count` (distinct equilibria found) and `converged` (starts that converged). x = 0 is always
+    branch 0. Pure: vmap it over parameter points (for many points `analyze_batch` is faster).
+    """
+    from hosejax.numerics.roots import find_roots
+
+    d = model.dof
+    roots = find_roots(
+        lambda x: steady_residual(model, x, p),
+        starts,
+        search,
+        first=jnp.zeros(d),
+        jacobian=lambda x: steady_jacobian(model, x, p),
+    )
+    return _stability(model, roots, p)
+
+
+def analyze_batch(model: MPoint, points: Tube3Params, starts, search, lanes: int = 256) -> dict:
+    """`analyze` at P parameter points at once (`points`: every field of shape (P,)); every output gets
+    a leading axis (P,). The P x S Newton runs share one queue (`roots.find_roots_batch`): a converged
+    start stops instead of running all `max_iterations`. The same equilibria and eigenvalues as
+    `vmap(analyze)` to rounding."""
+    from hosejax.numerics.roots import find_roots_batch
+
+    d = model.dof
+    roots = find_roots_batch(
+        lambda x, p: steady_residual(model, x, p),
+        points,
+        starts,
+        search,
+        first=jnp.zeros(d),
+        jacobian=lambda x, p: steady_jacobian(model, x, p),
+        lanes=lanes,
+    )
+    return jax.vmap(lambda r, p: _stability(model, r, p))(roots, points)
 
 
 def singular_indicator(model: MPoint, x, p: Tube3Params):

@@ -1,5 +1,6 @@
-"""Sweep kernels for `model: mpoint`: equilibria by batched multi-start Newton, their stability from the
-autodiff Jacobian, and trajectories, per grid point, batched with `vmap` like the tube3 kernels.
+"""Sweep kernels for `model: mpoint`: equilibria by batched multi-start Newton (all the starts of a batch
+of grid points through one queue, `mpoint.analyze_batch`), their stability from the autodiff Jacobian,
+and trajectories.
 
 Variables (branch: 0 is x = 0, then the other equilibria found by descending mean of x, NaN-padded and
 shrunk at the end to the largest number found anywhere on the grid; dof: x_1..x_{n-1}; mode: the
@@ -46,18 +47,21 @@ def make_grid_kernel(cfg: SweepConfig):
     starts = jnp.asarray(search.start_points(model.dof))
     with_stability = "stability" in cfg.compute
 
-    def one(values, fixed):
-        p = _with_values(fixed, names, values)
+    def batch(values, fixed):
+        # every grid point of the batch through one Newton queue (a converged start stops)
+        points = jax.vmap(lambda v: _with_values(fixed, names, v))(values)
         if with_stability:
-            a = mpoint.analyze(model, p, starts, search)
+            a = mpoint.analyze_batch(model, points, starts, search)
         else:
-            from hosejax.numerics.roots import find_roots
+            from hosejax.numerics.roots import find_roots_batch
 
-            r = find_roots(
-                lambda x: mpoint.steady_residual(model, x, p),
+            r = find_roots_batch(
+                lambda x, p: mpoint.steady_residual(model, x, p),
+                points,
                 starts,
                 search,
                 first=jnp.zeros(model.dof),
+                jacobian=lambda x, p: mpoint.steady_jacobian(model, x, p),
             )
             a = {"x": r.x, "residual": r.residual, "count": r.count, "converged": r.converged}
         out = {
@@ -70,7 +74,7 @@ def make_grid_kernel(cfg: SweepConfig):
             out.update(eig_re=a["eig_re"], eig_im=a["eig_im"], stable=a["stable"])
         return out
 
-    return jax.vmap(one, in_axes=(0, None))
+    return batch
 
 
 # ---- the refinement study ---------------------------------------------------------------------------

@@ -4,8 +4,9 @@ straight state (`stability`) and every stability crossing along the flow velocit
 Per point the matrices M, C(u), K(u) are assembled once: C and K are polynomials of degree 1 and 2 in u
 (Coriolis and centrifugal terms of U = u/β^½), so three autodiff linearizations (u = 0, ±1) give them
 exactly at every u. The growth rate g(u) = max Re λ is sampled on `samples` values of (0, u_max] and
-every sign change (up to `max_crossings`) is refined by 60 bisections, as in
-`hosejax.models.pipes.flutter` (which the tests compare it with). Groups run on one device (LAPACK
+every sign change (up to `max_crossings`) is refined to a bracket of 4 ulp by the Illinois method on the
+values of g (`hosejax.numerics.crossings.illinois`: about 10 eigenvalue problems per crossing where
+bisection takes 60), and the tests compare it with `hosejax.models.pipes.flutter`, which bisects. Groups run on one device (LAPACK
 eigenvalues inside loops: see the m-point kernels).
 """
 
@@ -27,7 +28,7 @@ DIM_DOCS = {
     "crossing": "stability crossing along u, in increasing u",
 }
 _TOL = 1e-9
-_BISECTIONS = 60
+_STEPS = 120  # at most; about 10 at a simple crossing (numerics.crossings.illinois)
 
 
 def model(cfg) -> ar.Articulated:
@@ -227,10 +228,16 @@ def make_grid_kernel(cfg, matrices_of):
             found = crossings.sign_changes(unstable, max_crossings=kmax)
             count, idx, valid = found.count, found.index, found.valid
 
-            def refine(i):
+            def refine(i, ok):
                 below = unstable[i]
-                lo, hi = crossings.bisect(
-                    lambda mid: _growth(mats, mid)[0] > 0, us[i], us[i + 1], _BISECTIONS, below
+                # an unused slot gets an empty bracket: it costs no steps of the batch's loop
+                lo, hi, _ = crossings.illinois(
+                    lambda mid: _growth(mats, mid)[0],
+                    us[i],
+                    jnp.where(ok, us[i + 1], us[i]),
+                    g[i],
+                    g[i + 1],
+                    _STEPS,
                 )
                 lam = _growth(mats, jnp.where(below, lo, hi))[1]
                 omega = jnp.abs(jnp.imag(lam))
@@ -242,7 +249,7 @@ def make_grid_kernel(cfg, matrices_of):
                     (~below).astype(jnp.int8),
                 )
 
-            cu, ctype, comega, cdest = jax.vmap(refine)(idx)
+            cu, ctype, comega, cdest = jax.vmap(refine)(idx, valid)
             cu = jnp.where(valid, cu, jnp.nan)
             ctype = jnp.where(valid, ctype, jnp.int8(0))
             comega = jnp.where(valid, comega, jnp.nan)

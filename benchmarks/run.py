@@ -147,7 +147,15 @@ def main(argv=None) -> int:
     out.mkdir(exist_ok=True)
     info = machine()
     for name in args.only or WORKLOADS:
-        module = importlib.import_module(WORKLOADS[name])
+        try:
+            module = importlib.import_module(WORKLOADS[name])
+        except ImportError as err:  # a peer's package (numba) is in the bench extra
+            print(
+                f"benchmarks: {name}: {err}; install the peers with `make bench` "
+                "(or pip install -e '.[test,bench]')",
+                file=sys.stderr,
+            )
+            return 2
         record = {"workload": name, "machine": info, **module.run(quick=args.quick)}
         (out / f"{name}.json").write_text(json.dumps(record, indent=2))
         print(f"\n== {name}: {record['description']}")

@@ -152,6 +152,7 @@ def command_breakdown(snap, out, settings) -> dict:
 
     from hosejax.camera.pipeline import read_snapshots
     from hosejax.koopman import files
+    from hosejax.koopman import snapshots as snapshotsmod
 
     dmdmod = importlib.import_module(
         "hosejax.koopman.dmd"
@@ -176,7 +177,7 @@ def command_breakdown(snap, out, settings) -> dict:
         for _ in range(2):  # the first call compiles (or loads from the compilation cache)
             stages = {}
             t0 = time.perf_counter()
-            dmdmod._gram_batch(rows, settings, dt, "rank", timings=stages)
+            snapshotsmod.gram_batch(rows, settings, dt, "rank", timings=stages)
             totals.append(time.perf_counter() - t0)
     for k, v in stages.items():
         t[f"DMD: {k}"] = v

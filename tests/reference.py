@@ -105,6 +105,19 @@ def residual(x, xp, xpp, **p):
     return residual_function()(x, xp, xpp, *(p[k] for k in PARAMS))
 
 
+def first_order_field(pv):
+    """(3.38) as a first-order field f(t, [x, x']) for scipy, from the symbolic residual: it is affine
+    in x'', so x'' = -F(x, x', 0) / (F(x, x', 1) - F(x, x', 0))."""
+
+    def f(t, y):
+        x, v = y
+        c0 = residual(x, v, 0.0, **pv)
+        c1 = residual(x, v, 1.0, **pv)
+        return [v, -c0 / (c1 - c0)]
+
+    return f
+
+
 def cubic(**p):
     """The coefficients (a3, a2, a1, a0) of F(x, 0, 0) / x from the symbolic derivation."""
     return np.array([float(f(*(p[k] for k in PARAMS))) for f in cubic_coefficient_functions()])

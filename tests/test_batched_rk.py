@@ -91,18 +91,6 @@ def test_agrees_with_diffrax_step_for_step(solver):
     np.testing.assert_allclose(lean["t_end"], ref_["t_end"], rtol=1e-9)  # blow-ups amplify rounding
 
 
-def _scipy_field(pv):
-    """x'' from the symbolic derivation (tests/reference.py): F is affine in x''."""
-
-    def f(t, y):
-        x, v = y
-        c0 = ref.residual(x, v, 0.0, **pv)
-        c1 = ref.residual(x, v, 1.0, **pv)
-        return [v, -c0 / (c1 - c0)]
-
-    return f
-
-
 @pytest.mark.parametrize("solver", ["Dopri5", "Tsit5"])
 def test_agrees_with_scipy_dop853(solver):
     ts = np.linspace(0.0, 2.0, 41)
@@ -112,7 +100,7 @@ def test_agrees_with_scipy_dop853(solver):
     for i in np.flatnonzero(out["status"] == tr.OK)[:4]:
         pv = dict(ref.THESIS, u0=float(U0[i]))
         sol = solve_ivp(
-            _scipy_field(pv),
+            ref.first_order_field(pv),
             (0.0, 2.0),
             [X0[i], V0[i]],
             method="DOP853",

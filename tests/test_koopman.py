@@ -30,6 +30,7 @@ from hosejax.koopman import (
 
 rankmod = importlib.import_module("hosejax.koopman.rank")
 dmdmod = importlib.import_module("hosejax.koopman.dmd")
+snapshotsmod = importlib.import_module("hosejax.koopman.snapshots")
 
 DATA = Path(__file__).parent / "data" / "mrcosts-real-data-example.nc"
 
@@ -324,7 +325,7 @@ def test_batched_results_equal_per_trial_results(rng, tperturb, settings):
 
 def test_one_compile_for_batches_of_one_shape(rng, tperturb):
     # the XLA programs dmd_batch runs: the method of snapshots, the sorting, the QR fallback
-    kernels = (dmdmod._gram_kernel, dmdmod._finish_kernel, dmdmod._vmapped)
+    kernels = (snapshotsmod._gram_kernel, snapshotsmod._finish_kernel, dmdmod._vmapped)
 
     def compiles():
         return sum(k._cache_size() for k in kernels)

@@ -15,19 +15,6 @@ from hosejax.models.tube3.params import Tube3Params
 from hosejax.sweep.config import ConfigError, parse_config
 from hosejax.sweep.runner import run_sweep
 
-
-def _scipy_field(pv):
-    """x'' from the symbolic derivation (tests/reference.py): F is affine in x''."""
-
-    def f(t, y):
-        x, v = y
-        c0 = ref.residual(x, v, 0.0, **pv)
-        c1 = ref.residual(x, v, 1.0, **pv)
-        return [v, -c0 / (c1 - c0)]
-
-    return f
-
-
 CASES = [
     (dict(ref.THESIS), 0.0, 3.0),
     (dict(ref.THESIS), 0.0, -12.0),
@@ -45,7 +32,13 @@ def test_trajectories_match_scipy_dop853(pv, x0, v0):
     out = jax.jit(lambda: tube3_trajectories.solve(x0, v0, Tube3Params(**pv), settings))()
     assert int(out["status"]) == tr.OK
     sol = solve_ivp(
-        _scipy_field(pv), (0.0, 2.0), [x0, v0], method="DOP853", rtol=1e-10, atol=1e-12, t_eval=ts
+        ref.first_order_field(pv),
+        (0.0, 2.0),
+        [x0, v0],
+        method="DOP853",
+        rtol=1e-10,
+        atol=1e-12,
+        t_eval=ts,
     )
     assert sol.success
     scale = max(1.0, np.abs(sol.y[0]).max())

@@ -3,11 +3,13 @@ single-process run value for value; a killed process leaves its chunks missing a
 same layout, or one process) recomputes exactly those; `hosejax merge`; refusals."""
 
 import os
+import shutil
 import signal
 import socket
 import subprocess
 import sys
 import time
+import types
 
 import h5py
 import pytest
@@ -172,16 +174,39 @@ def _shares(out):
     return masks
 
 
-@pytest.mark.parametrize("resume_with", [2, 1], ids=["resume-2-processes", "resume-1-process"])
-def test_killed_process_leaves_its_chunks_missing_and_resume_recomputes_exactly_those(
-    tmp_path, long_reference, resume_with
-):
-    cfg_path = write_config(tmp_path, LONG)
-    out = tmp_path / "s.h5"
+@pytest.fixture(scope="module")
+def killed_run(tmp_path_factory):
+    """A 2-process run of LONG whose process 1 is killed once it has written a chunk: the exit codes
+    and process 0's stderr, and a copy of the folder (config, incomplete result, parts) as the kill left
+    it, which `restore` puts back in place (the same paths) for each way of resuming below."""
+    tmp = tmp_path_factory.mktemp("killed")
+    cfg_path = write_config(tmp, LONG)
+    out = tmp / "s.h5"
     procs = _launch(cfg_path, 2)
     _wait_for_part_chunks(procs, out, process_id=1, minimum=1)
     procs[1].send_signal(signal.SIGKILL)
     (code0, _, err0), (code1, _, _) = _finish(procs)
+    saved = tmp_path_factory.mktemp("killed-as-left")
+    shutil.copytree(tmp, saved, dirs_exist_ok=True)
+
+    def restore():
+        shutil.rmtree(tmp)
+        shutil.copytree(saved, tmp)
+
+    return types.SimpleNamespace(
+        cfg_path=cfg_path, out=out, code0=code0, err0=err0, code1=code1, restore=restore
+    )
+
+
+@pytest.mark.parametrize("resume_with", [2, 1], ids=["resume-2-processes", "resume-1-process"])
+def test_killed_process_leaves_its_chunks_missing_and_resume_recomputes_exactly_those(
+    killed_run, long_reference, resume_with
+):
+    # the one killed run, as the kill left it (each resume starts from it: the kill costs a 2-process
+    # start, and the state after it is the same files whichever way it is resumed)
+    killed_run.restore()
+    cfg_path, out = killed_run.cfg_path, killed_run.out
+    code0, err0, code1 = killed_run.code0, killed_run.err0, killed_run.code1
     assert code1 == -signal.SIGKILL
     # process 0 finished its share, saw process 1 gone, and assembled what there is
     assert code0 == 1, err0

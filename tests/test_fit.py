@@ -15,17 +15,38 @@ import yaml
 from hosejax.cli import main
 from hosejax.inverse import solve as S
 from hosejax.models import MODELS
-from hosejax.models.tube3 import equations as tube3
+from hosejax.models.mpoint import events as mpoint_events
+from hosejax.models.mpoint.equations import MPoint
 from hosejax.models.tube3.events import scan
 from hosejax.models.tube3.params import Tube3Params
+from hosejax.numerics.roots import Search
 
 P = Tube3Params(rho=11.0, xi=1.0)
 TUBE3 = S.Physics.of(MODELS["tube3"].residual({}))
 FD_STEP = 1e-5
+#: the m-point tube of the tests below (n = 3), its equilibrium search, and the samples of the fits'
+#: event scans: tests that use these share their compiled programs with the fits' own
+MPOINT_OPTIONS = {"n_segments": 3, "mu_closure": "uniform"}
+MPOINT_SEARCH = Search(starts=64)
+MPOINT_SAMPLES = MODELS["mpoint"].scan_samples
 
 
 def _central(f, v, h=FD_STEP):
     return (f(v + h) - f(v - h)) / (2 * h)
+
+
+def _value_grad_and_central(f, v, has_aux=False):
+    """f(v), the derivative of its value by reverse mode, and the derivative's central difference, all
+    from one compiled program (jit of value_and_grad; its values at v ± h give the difference). With
+    `has_aux`, f returns (value, aux), as does the first result."""
+    value_and_grad = jax.jit(jax.value_and_grad(f, has_aux=has_aux))
+
+    def value(w):
+        out = value_and_grad(w)[0]
+        return out[0] if has_aux else out
+
+    out, g = value_and_grad(v)
+    return out, g, _central(value, v)
 
 
 def _fold_start(p, lo=0.01, hi=2.0):
@@ -40,20 +61,20 @@ def test_gradients_are_implicit_not_unrolled():
         1.0
     )
     assert "while" in str(jaxpr)
-    g = jax.grad(lambda xi: S.equilibrium(TUBE3, S.at(P, xi=xi), jnp.array([7.0]))[0][0])(1.0)
+    g = jax.jit(jax.grad(lambda xi: S.equilibrium(TUBE3, S.at(P, xi=xi), jnp.array([7.0]))[0][0]))(
+        1.0
+    )
     assert np.isfinite(g) and g != 0
 
 
 @pytest.mark.parametrize("name", ["xi", "rho", "u0"])
 def test_equilibrium_derivative_equals_finite_differences(name):
-    x0 = float(np.asarray(tube3.analyze(P).x)[1])  # the upper nonzero branch
+    x0 = float(MODELS["tube3"].equilibria(P)[1, 0])  # the upper nonzero branch
 
     def x_of(v):
         return S.equilibrium(TUBE3, S.at(P, **{name: v}), jnp.array([x0]))[0][0]
 
-    v = float(getattr(P, name))
-    g = jax.jit(jax.grad(x_of))(v)
-    fd = _central(jax.jit(x_of), v)
+    _, g, fd = _value_grad_and_central(x_of, float(getattr(P, name)))
     np.testing.assert_allclose(g, fd, rtol=1e-6)
 
 
@@ -64,10 +85,8 @@ def test_fold_location_derivative_equals_finite_differences(name):
     def fold_of(v):
         return S.fold(TUBE3, S.at(P, **{name: v}), "u0", jnp.array([x0]), jnp.array([1.0]), a0)[0]
 
-    v = float(getattr(P, name))
-    assert abs(float(jax.jit(fold_of)(v)) - a0) < 1e-12  # the fold the scan found
-    g = jax.jit(jax.grad(fold_of))(v)
-    fd = _central(jax.jit(fold_of), v)
+    a, g, fd = _value_grad_and_central(fold_of, float(getattr(P, name)))
+    assert abs(float(a) - a0) < 1e-12  # the fold the scan found
     np.testing.assert_allclose(g, fd, rtol=1e-6)
 
 
@@ -77,35 +96,35 @@ def test_threshold_of_the_straight_tube_derivative_equals_finite_differences():
     def thr(xi):
         return S.threshold(TUBE3, S.at(P, xi=xi), "u0", jnp.zeros(1), e.value, trivial=True)[0]
 
-    assert abs(float(jax.jit(thr)(1.0)) - e.value) < 1e-12
-    np.testing.assert_allclose(jax.jit(jax.grad(thr))(1.0), _central(jax.jit(thr), 1.0), rtol=1e-6)
+    a, g, fd = _value_grad_and_central(thr, 1.0)
+    assert abs(float(a) - e.value) < 1e-12
+    np.testing.assert_allclose(g, fd, rtol=1e-6)
 
 
 def test_mpoint_fold_and_hopf_derivatives_equal_finite_differences():
-    from hosejax.models.mpoint import events as mpoint_events
-    from hosejax.models.mpoint.equations import MPoint
-    from hosejax.numerics.roots import Search
-
-    phys = S.Physics.of(MODELS["mpoint"].residual({"n_segments": 3, "mu_closure": "uniform"}))
-    events = mpoint_events.scan(MPoint(3), P, "u0", 0.05, 0.5, num=91, search=Search(starts=64))
+    # the scan has the structure, axis, search and sample count of the m-point fits' own event scans
+    # (test_mpoint_fold_target), so its compiled programs serve that fit too
+    phys = S.Physics.of(MODELS["mpoint"].residual(MPOINT_OPTIONS))
+    events = mpoint_events.scan(MPoint(3), P, "u0", 0.15, 0.25, MPOINT_SAMPLES, MPOINT_SEARCH)
     fold = next(e for e in events if e.type == "fold" and e.bracket is None)
     hopf = next(e for e in events if e.kind == "hopf" and e.bracket is None)
     x0 = jnp.asarray(fold.x)
-    J = jax.jacfwd(lambda y: phys.steady(y, S.at(P, u0=fold.value)))(x0)
+    J = jax.jit(jax.jacfwd(phys.steady))(x0, S.at(P, u0=fold.value))
     v0 = jnp.asarray(np.linalg.svd(np.asarray(J))[2][-1])
 
     def fold_of(xi):
-        return S.fold(phys, S.at(P, xi=xi), "u0", x0, v0, fold.value)[0]
+        return S.fold(phys, S.at(P, xi=xi), "u0", x0, v0, fold.value)[0], None
 
-    def hopf_of(xi):
-        return S.threshold(phys, S.at(P, xi=xi), "u0", jnp.asarray(hopf.x), hopf.value)[0]
+    def hopf_of(xi):  # the threshold, and |Im λ₁| there
+        a, _, omega, _ = S.threshold(phys, S.at(P, xi=xi), "u0", jnp.asarray(hopf.x), hopf.value)
+        return a, omega
 
     for f, e in ((fold_of, fold), (hopf_of, hopf)):
-        jf = jax.jit(f)
-        assert abs(float(jf(1.0)) - e.value) < 1e-8
-        np.testing.assert_allclose(jax.jit(jax.grad(f))(1.0), _central(jf, 1.0), rtol=1e-6)
-    # the Hopf point has a purely imaginary pair: |Im| > 0 there
-    assert float(S.threshold(phys, P, "u0", jnp.asarray(hopf.x), hopf.value)[2]) > 0.1
+        (value, aux), g, fd = _value_grad_and_central(f, 1.0, has_aux=True)
+        assert abs(float(value) - e.value) < 1e-8
+        np.testing.assert_allclose(g, fd, rtol=1e-6)
+    # the last is the Hopf point, at P (xi = 1): a purely imaginary pair there, |Im λ₁| = aux > 0
+    assert float(aux) > 0.1
 
 
 # ---- hosejax fit --------------------------------------------------------------------------------
@@ -167,7 +186,7 @@ def _synthetic(path, xi, rho, noise=0.0, seed=0):
     rng = np.random.default_rng(seed)
     lines = ["u0,x" + (",sigma" if noise else "")]
     for u in np.linspace(0.35, 1.0, 12).tolist():
-        x = float(np.asarray(tube3.analyze(Tube3Params(u0=u, xi=xi, rho=rho)).x)[1])
+        x = float(MODELS["tube3"].equilibria(Tube3Params(u0=u, xi=xi, rho=rho))[1, 0])
         if noise:
             lines.append(f"{u!r},{x + noise * rng.standard_normal()!r},{noise!r}")
         else:
@@ -215,18 +234,17 @@ def test_noisy_data_fit_lies_within_its_reported_uncertainty(tmp_path, seed):
     assert 0 < sigma < 0.5  # informative
     assert abs(record["fitted"]["xi"] - 2.0) <= 3 * sigma
     # the Gauss-Newton standard error equals first-order error propagation: 1/sqrt(sum (dx/dxi / s)^2)
-    phys = TUBE3
     xi_fit = record["fitted"]["xi"]
     slopes = []
     for u, x in zip(np.linspace(0.35, 1.0, 12), record["data"]["fitted_positions"], strict=True):
-
-        def xs(v, u=u, x=x):
-            return S.equilibrium(
-                phys, Tube3Params(u0=u, xi=xi_fit, rho=9.0).replace(xi=v), jnp.array(x)
-            )[0][0]
-
-        slopes.append(_central(xs, xi_fit, 1e-6))
+        slopes.append(_central(lambda v, u=u, x=x: _x_at_rho9(u, v, jnp.array(x)), xi_fit, 1e-6))
     np.testing.assert_allclose(sigma, 0.02 / np.sqrt(np.sum(np.square(slopes))), rtol=1e-4)
+
+
+@jax.jit
+def _x_at_rho9(u, xi, x0):
+    """The tube3 equilibrium near x0 at (u0, xi), rho = 9 (compiled once, for every row and seed)."""
+    return S.equilibrium(TUBE3, S.at(Tube3Params(rho=9.0), u0=u, xi=xi), x0)[0][0]
 
 
 def test_mpoint_fold_target(tmp_path):
@@ -331,16 +349,12 @@ def test_stability_target_of_the_straight_tube_confirmed_by_scan(tmp_path, capsy
 
 
 def test_mpoint_data_fit_recovers_the_stiffness(tmp_path):
-    from hosejax.models.mpoint import equations as mpoint
-    from hosejax.numerics.roots import Search
-
-    m, search = mpoint.MPoint(3), Search(starts=64)
+    # the measurement: the equilibrium with the largest x1 among all the search finds at xi = 2 (the
+    # model's equilibrium search, the one the fit assigns rows with: compiled once for both)
+    options = {**MPOINT_OPTIONS, "search": MPOINT_SEARCH}
     lines = ["u0,x1,x2"]
     for u in np.linspace(0.5, 1.0, 6).tolist():
-        out = mpoint.analyze(
-            m, Tube3Params(u0=u, xi=2.0), jnp.asarray(search.start_points(2)), search
-        )
-        x = np.asarray(out["x"])
+        x = MODELS["mpoint"].equilibria(Tube3Params(u0=u, xi=2.0), options)
         k = int(np.nanargmax(np.where(np.isfinite(x[:, 0]), x[:, 0], -np.inf)))  # largest x1
         lines.append(f"{u!r},{float(x[k, 0])!r},{float(x[k, 1])!r}")
     (tmp_path / "m.csv").write_text("\n".join(lines) + "\n")

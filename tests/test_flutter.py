@@ -51,17 +51,27 @@ def test_continuum_reproduces_the_published_critical_flow_velocities(
     assert abs(c10.u / c.u - 1) < 1e-3
 
 
-def _articulated_ucf(n, beta=0.2, gamma=0.0):
+def _articulated_ucf(n, beta=0.2, gamma=0.0, num=120):
     model = ar.Articulated(n)
     eig = jax.jit(lambda u: ar.eigenvalues(model, ar.PipeParams(u=u, beta=beta, gamma=gamma)))
-    return critical_flow(lambda u: np.asarray(eig(u)), 12.0, u_min=1e-3, num=120)
+    return critical_flow(lambda u: np.asarray(eig(u)), 12.0, u_min=1e-3, num=num)
+
+
+@pytest.fixture(scope="module")
+def onset4():
+    """The flutter boundary of the 4-joint horizontal pipe at beta = 0.2 (u_cf = 5.2150, omega =
+    12.599), found once for the tests of its nonlinear motion."""
+    return _articulated_ucf(4)
 
 
 def test_articulated_pipe_converges_to_the_continuum_at_second_order():
     ref = critical_flow(lambda u: cl.eigenvalues(u, 0.2, 0.0, n=14), 12.0, num=120)
     errors = []
     for n in (8, 16, 32):
-        c = _articulated_ucf(n)
+        # 24 samples (a spacing of 0.5) bracket the one crossing below u = 12 as 120 do, and the
+        # bisection (to an ulp) finds the same u_cf (measured: within 1e-11, the errors are 5e-3 and
+        # up); each sample costs an eigensolve, 27 ms at N = 32
+        c = _articulated_ucf(n, num=24)
         assert c.type == "flutter"
         errors.append(abs(c.u - ref.u))
     rates = np.log2(np.asarray(errors[:-1]) / np.asarray(errors[1:]))
@@ -172,15 +182,16 @@ def test_restabilization_window_near_beta_0_3():
     assert found[0].u < found[1].u < found[2].u
 
 
-def test_past_the_flutter_boundary_the_pipe_settles_on_a_limit_cycle():
+def test_past_the_flutter_boundary_the_pipe_settles_on_a_limit_cycle(onset4):
     from hosejax.models.pipes.limit_cycle import limit_cycle
 
-    model = ar.Articulated(4)
-    eig = jax.jit(lambda u: ar.eigenvalues(model, ar.PipeParams(u, 0.2, 0.0)))
-    onset = critical_flow(lambda u: np.asarray(eig(u)), 12.0, u_min=1e-3, num=120)
-    below = limit_cycle(model, ar.PipeParams(onset.u * 0.98, 0.2, 0.0), t1=150.0, samples=3001)
+    model, onset = ar.Articulated(4), onset4
+    # every run to t1 = 150 (one compiled solve): the cycles have settled by t ~ 75 (their amplitude
+    # and frequency equal those of runs to 300 to 1e-6), so the last two quarters compare settled motion
+    run = dict(t1=150.0, samples=3001)
+    below = limit_cycle(model, ar.PipeParams(onset.u * 0.98, 0.2, 0.0), **run)
     assert below.amplitude < 1e-3  # decays back to the straight state
-    cycles = [limit_cycle(model, ar.PipeParams(onset.u * f, 0.2, 0.0)) for f in (1.02, 1.05)]
+    cycles = [limit_cycle(model, ar.PipeParams(onset.u * f, 0.2, 0.0), **run) for f in (1.02, 1.05)]
     for c in cycles:
         assert c.settled and c.amplitude > 0.05
     # the frequency near onset is the linear flutter frequency; the amplitude grows like
@@ -225,14 +236,18 @@ def test_flutter_sweep_equals_the_crossing_search_point_by_point(tmp_path):
         """,
     )
     model = ar.Articulated(4)
+    # one jitted eigensolve for every (beta, gamma), given as arguments (not one compile per point)
+    eig = jax.jit(lambda u, b, g: ar.eigenvalues(model, ar.PipeParams(u, b, g)))
     with h5py.File(tmp_path / "pipe.h5") as f:
         assert f["crossing_u"].dims[2][0].name == "/crossing"
         for i, beta in enumerate(f["beta"][...]):
             for j, gamma in enumerate(f["gamma"][...]):
-                eig = jax.jit(
-                    lambda u, b=beta, g=gamma: ar.eigenvalues(model, ar.PipeParams(u, b, g))
+                want = crossings(
+                    lambda u, b=float(beta), g=float(gamma): np.asarray(eig(u, b, g)),
+                    15.0,
+                    u_min=1e-9,
+                    num=150,
                 )
-                want = crossings(lambda u, e=eig: np.asarray(e(u)), 15.0, u_min=1e-9, num=150)
                 n = int(f["crossing_count"][i, j])
                 assert n == len(want)
                 got = f["crossing_u"][i, j][:n]
@@ -247,9 +262,11 @@ def test_flutter_sweep_equals_the_crossing_search_point_by_point(tmp_path):
     assert (tmp_path / "sweep.png").exists() or any(tmp_path.glob("*.png"))
 
 
-def test_limit_cycle_sweep_decays_below_and_flaps_at_the_flutter_frequency_above(tmp_path):
+def test_limit_cycle_sweep_decays_below_and_flaps_at_the_flutter_frequency_above(tmp_path, onset4):
     import h5py
 
+    # to t1 = 60 (measured: the amplitudes and frequency of a run to 120 to 2e-5; above u_cf it has
+    # settled on its cycle by then)
     _sweep(
         tmp_path,
         """\
@@ -259,20 +276,18 @@ def test_limit_cycle_sweep_decays_below_and_flaps_at_the_flutter_frequency_above
         grid:
           u: {{values: [5.0, 5.4]}}
         compute: [limit_cycle]
-        limit_cycle: {{t1: 120, samples: 1201}}
+        limit_cycle: {{t1: 60, samples: 601}}
         output: {out}
         """,
     )
-    model = ar.Articulated(4)
-    eig = jax.jit(lambda u: ar.eigenvalues(model, ar.PipeParams(u, 0.2, 0.0)))
-    onset = critical_flow(lambda u: np.asarray(eig(u)), 12.0, u_min=1e-3, num=120)  # 5.2150
+    onset = onset4  # 5.2150
     with h5py.File(tmp_path / "pipe.h5") as f:
         assert list(f["lc_status"][...]) == [0, 0]
         # the start, q_k = 1e-3 at every joint: Y_L = sum_k l_k sin(k 1e-3) (clamp piece l/2 along X)
         lengths = np.array([0.25, 0.25, 0.25, 0.125])
         tip0 = np.sum(lengths * np.sin(1e-3 * np.arange(1, 5)))
         np.testing.assert_allclose(f["lc_tip"][:, 0], tip0, rtol=1e-12)
-        np.testing.assert_allclose(f["lc_t"][[0, -1]], [0.0, 120.0])
+        np.testing.assert_allclose(f["lc_t"][[0, -1]], [0.0, 60.0])
         assert f["lc_amplitude"][0] < 1e-3 and f["lc_settled"][0] == 0  # below u_cf: it decays
         assert f["lc_amplitude"][1] > 0.05  # above: it flaps, at the linear flutter frequency
         assert abs(f["lc_omega"][1] / onset.omega - 1) < 0.02
@@ -284,18 +299,23 @@ def test_the_flapping_pipe_filmed_tracked_and_analysed_gives_its_frequency(tmp_p
     from hosejax.cli import main
 
     exp = tmp_path / "pipe"
-    assert main(["synth", "--pipe", "--u", "5.4", "--out", str(exp), "--noise", "2"]) == 0
+    # 60 frames 0.05 apart: the 3 time units (six periods) of the default 120 frames 0.025 apart, at
+    # ten frames a period (Nyquist 63 rad per time unit, above the second harmonic 25), in half the
+    # images to write and track (measured: Koopman to the truth 1e-6, as against 8e-5)
+    film = ["--frames", "60", "--dt", "0.05"]
+    assert main(["synth", "--pipe", "--u", "5.4", "--out", str(exp), "--noise", "2", *film]) == 0
     truth = np.load(exp / "truth.npz")
+    assert truth["t"].size == 60 and np.isclose(truth["t"][1] - truth["t"][0], 0.05)
     snaps, koop = tmp_path / "s.h5", tmp_path / "k.h5"
     assert main(["track", "--left", str(exp / "left"), "--right", str(exp / "right"),
                  "--rest-left", str(exp / "rest_left.png"), "--rest-right", str(exp / "rest_right.png"),
-                 "--dt", "0.025", "--out", str(snaps), "--quiet"]) == 0  # fmt: skip
+                 "--dt", "0.05", "--out", str(snaps), "--quiet"]) == 0  # fmt: skip
     assert main(["koopman", str(snaps), "--out", str(koop)]) == 0
     with h5py.File(koop) as f:
         omega, norms, mean = f["omega"][0], f["mode_norm"][0], int(f["mean_mode"][0])
     order = [j for j in np.argsort(-np.nan_to_num(norms, nan=-1.0)) if j != mean]
     leading = abs(omega[order[0]])
-    assert abs(leading / float(truth["omega"]) - 1) < 0.01  # measured: 8e-5
+    assert abs(leading / float(truth["omega"]) - 1) < 0.01  # measured: 1e-6
     # the simulated frequency is the flutter frequency of the nonlinear pipe, near the linear one
     assert abs(float(truth["omega"]) / 12.599 - 1) < 0.02
     capsys.readouterr()

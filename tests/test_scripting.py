@@ -292,13 +292,19 @@ def test_float64_whichever_is_imported_first(first, second):
 
 
 def test_fit_from_stdin_json_matches_its_record(tmp_path):
-    """A fit config on stdin; its JSON outcome is the record file's (read with yaml)."""
+    """A fit config on stdin (its data file found from the current folder); its JSON outcome is the
+    record file's (read with yaml)."""
+    import shutil
+
     import yaml
 
-    out = tmp_path / "fold.yaml"
+    # the shipped data fit (no event scan to start from: the cheaper of the two shipped fits)
+    (tmp_path / "data").mkdir()
+    shutil.copy(CONFIGS / "data" / "equilibria_xi2.csv", tmp_path / "data")
+    out = tmp_path / "fit.yaml"
     run = subprocess.run(
         [sys.executable, "-m", "hosejax", "fit", "-", "--out", str(out), "--json", "--quiet"],
-        input=(CONFIGS / "fit_fold_at_half.yaml").read_text(),
+        input=(CONFIGS / "fit_equilibria.yaml").read_text(),
         capture_output=True,
         text=True,
         cwd=tmp_path,
@@ -310,6 +316,8 @@ def test_fit_from_stdin_json_matches_its_record(tmp_path):
     written = yaml.safe_load(out.read_text())
     assert rec["status"] == "converged" and rec["path"] == str(out)
     assert rec["fitted"]["xi"] == pytest.approx(float(written["fitted"]["xi"]), rel=1e-12)
+    sigma = float(written["uncertainty"]["xi"])
+    assert rec["uncertainty"]["xi"] == pytest.approx(sigma, rel=1e-12, abs=0)
 
 
 @pytest.mark.parametrize("value", ["-1e9", "-2e0", "-0.5", "-.25", "-1E-3"])

@@ -371,7 +371,7 @@ def solve_batch(field: Callable, stop: Callable, y0, args, opts: Options, active
     lane0 = jnp.arange(W, dtype=jnp.int32)
     j0, y_l, f_l, tn_l, a_l = gather(lane0)
     live0 = lane0 < n_active
-    n_out = B * S * n  # the saved samples, flat: trajectory, time, component
+    n_rows = B * S  # the saved samples, (trajectory, time) rows of n components
     init = dict(
         slot=jnp.where(live0, lane0, B),  # position in `order`; B: an idle lane
         done=jnp.zeros(W, bool),  # finished, waiting for the next refill
@@ -386,7 +386,7 @@ def solve_batch(field: Callable, stop: Callable, y0, args, opts: Options, active
         res=jnp.zeros(W, jnp.int8),
         ev=jnp.zeros(W, jnp.int8),
         queue=jnp.minimum(jnp.int32(W), n_active),
-        ys=jnp.full(n_out, jnp.nan),
+        ys=jnp.full((n_rows, n), jnp.nan),
         t_end=jnp.full(B, jnp.nan),
         y_end=jnp.full((B, n), jnp.nan),
         result=jnp.full(B, -1, jnp.int8),
@@ -438,7 +438,7 @@ def solve_batch(field: Callable, stop: Callable, y0, args, opts: Options, active
         # saved times inside the attempted step, if it was kept
         t_lo, t_hi = s["tprev"], s["tnext"]
         width = t_hi - t_lo
-        base = s["traj"] * (S * n)
+        base = s["traj"] * S
 
         def pending(k):
             return keep & (k < S) & (ts[jnp.minimum(k, S - 1)] <= t_hi)
@@ -449,11 +449,10 @@ def solve_batch(field: Callable, stop: Callable, y0, args, opts: Options, active
             kc = jnp.minimum(k, S - 1)
             theta = jnp.where(width == 0, 0.0, (ts[kc] - t_lo) / width)
             val = v_dense(dense, theta)  # (W, n)
-            at = (
-                jnp.where(due, base + kc * n, n_out)[:, None]
-                + jnp.arange(n, dtype=jnp.int32)[None, :]
-            )
-            ys = ys.at[at.reshape(-1)].set(val.reshape(-1), mode="drop", unique_indices=True)
+            # one row of n values per lane (a row index per lane, not one per value: measured 7%
+            # faster on (3.38), where this scatter is a third of the loop's time)
+            at = jnp.where(due, base + kc, n_rows)
+            ys = ys.at[at].set(val, mode="drop", unique_indices=True)
             return ys, k + due.astype(jnp.int32)
 
         ys, save = jax.lax.while_loop(

@@ -41,6 +41,7 @@ __all__ = [
     "STATUS_NAMES",
     "Settings",
     "solve_system",
+    "solve_systems",
     "System",
     "SOLVERS",
     "ADAPTIVE_SOLVERS",
@@ -202,12 +203,12 @@ def _solve_diffrax(system: System, y0, p, settings: Settings):
     )
 
 
-def _solve_lean(system: System, y0, p, settings: Settings):
-    """As `_solve_diffrax`, by `batched_rk.solve_batch`: under `vmap` the whole batch goes to one
-    `solve_batch` call (a custom batching rule), so the lanes refill from the batch."""
-    field, args = system.field, p
+def _lean_batch(system: System, settings: Settings) -> Callable:
+    """The lean solve of a batch: (y0 (B, 2 dof), p with leading axis B) -> the tuple of
+    `_solve_diffrax` with a leading axis B, by one `batched_rk.solve_batch` call."""
+    field, prepare = system.field, None
     if system.prepare is not None:
-        field, args = system.prepared_field, system.prepare(p)
+        field, prepare = system.prepared_field, system.prepare
         singular, diverged = _stop_conditions(system, settings, system.prepared_singular)
     else:
         singular, diverged = _stop_conditions(system, settings)
@@ -226,8 +227,27 @@ def _solve_lean(system: System, y0, p, settings: Settings):
         return jnp.where(singular(y, args), 0, jnp.where(diverged(y), 1, -1))
 
     def batch(yb, pb):
-        out = batched_rk.solve_batch(field, stop, yb, pb, opts)
-        return {k: out[k] for k in ("ys", "t_end", "y_end", "result", "event")}
+        args = pb if prepare is None else jax.vmap(prepare)(pb)
+        out = batched_rk.solve_batch(field, stop, yb, args, opts)
+        result, event = out["result"], out["event"]
+        return (
+            out["ys"],
+            out["t_end"],
+            out["y_end"],
+            result == batched_rk.OK,
+            result == batched_rk.MAX_STEPS,
+            (result == batched_rk.EVENT) & (event == 0),
+            (result == batched_rk.EVENT) & (event == 1),
+        )
+
+    return batch
+
+
+def _solve_lean(system: System, y0, p, settings: Settings):
+    """As `_solve_diffrax`, by `batched_rk.solve_batch`: under `vmap` the whole batch goes to one
+    `solve_batch` call (a custom batching rule), so the lanes refill from the batch. (`solve_systems`
+    calls the batch directly, without the rule's second trace of the solve.)"""
+    batch = _lean_batch(system, settings)
 
     @jax.custom_batching.custom_vmap
     def one(y, q):
@@ -245,27 +265,39 @@ def _solve_lean(system: System, y0, p, settings: Settings):
         out = batch(widen(y, y_b), jax.tree.map(widen, q, q_b))
         return out, jax.tree.map(lambda _: True, out)
 
-    out = one(y0, args)
-    result, event = out["result"], out["event"]
-    return (
-        out["ys"],
-        out["t_end"],
-        out["y_end"],
-        result == batched_rk.OK,
-        result == batched_rk.MAX_STEPS,
-        (result == batched_rk.EVENT) & (event == 0),
-        (result == batched_rk.EVENT) & (event == 1),
+    return one(y0, p)
+
+
+def _initial_state(system: System, x0, xdot0):
+    d = system.dof
+    return jnp.concatenate(
+        [jnp.asarray(x0, jnp.float64).reshape(d), jnp.asarray(xdot0, jnp.float64).reshape(d)]
     )
 
 
 def solve_system(system: System, x0, xdot0, p, settings: Settings) -> dict:
     """One trajectory of `system` from (x0, x'0) (each of shape (dof,)); see `solve`."""
-    d = system.dof
-    y0 = jnp.concatenate(
-        [jnp.asarray(x0, jnp.float64).reshape(d), jnp.asarray(xdot0, jnp.float64).reshape(d)]
-    )
     solve = _solve_lean if settings.uses_lean else _solve_diffrax
-    ys, t_end, y_end, ok, step_limit, hit_singular, hit_diverge = solve(system, y0, p, settings)
+    raw = solve(system, _initial_state(system, x0, xdot0), p, settings)
+    return _outcome(system, p, settings, raw)
+
+
+def solve_systems(system: System, x0, xdot0, p, settings: Settings) -> dict:
+    """`solve_system` over a batch: x0, xdot0 (B, dof) and every leaf of `p` with a leading axis B;
+    every result with a leading axis B. The same numbers as `jax.vmap(solve_system)`, with the lean
+    solver traced once (under `vmap` its batching rule traces it a second time)."""
+    if not settings.uses_lean:
+        return jax.vmap(lambda a, b, q: solve_system(system, a, b, q, settings))(x0, xdot0, p)
+    y0 = jax.vmap(lambda a, b: _initial_state(system, a, b))(x0, xdot0)
+    raw = _lean_batch(system, settings)(y0, p)
+    return jax.vmap(lambda q, r: _outcome(system, q, settings, r))(p, raw)
+
+
+def _outcome(system: System, p, settings: Settings, raw) -> dict:
+    """The results of one solve from its raw outcome (the tuple of `_solve_diffrax`): the status
+    code, the saved samples (NaN after a stop), the branch it settled on."""
+    d = system.dof
+    ys, t_end, y_end, ok, step_limit, hit_singular, hit_diverge = raw
     x_end, v_end = y_end[:d], y_end[d:]
     # a velocity blow-up while the singular indicator is falling is the approach to the singular set
     _, falling_rate = jax.jvp(lambda x: system.singular(x, p), (x_end,), (v_end,))

@@ -118,7 +118,8 @@ def _with_free(p, cfg: FitConfig, phi):
 
 
 def _null_vector(phys, x, p):
-    J = np.asarray(jax.jacfwd(lambda y: phys.steady(y, p))(jnp.asarray(x)))
+    # jitted: eager jacfwd runs op by op (2-3 s for the m-point tube; measured)
+    J = np.asarray(jax.jit(jax.jacfwd(lambda y, q: phys.steady(y, q)))(jnp.asarray(x), p))
     _, _, vt = np.linalg.svd(J)
     v = vt[-1]
     return v / v[np.argmax(np.abs(v))]
@@ -276,13 +277,15 @@ def run_fit(cfg: FitConfig, progress: bool = False, log=None) -> FitResult:
         return 0.5 * jnp.sum(r**2), (new, ok)
 
     value_and_grad = jax.jit(jax.value_and_grad(loss, has_aux=True))
+    # jitted, so that L-BFGS's line search traces the loss once, not at every call in it
+    loss_value = jax.jit(lambda u, warm: loss(u, warm)[0])
     opt = _optimizer(cfg.optimizer)
 
     @jax.jit
     def update(u, state, warm, value, grad):
         if cfg.optimizer.name == "lbfgs":
             updates, state = opt.update(
-                grad, state, u, value=value, grad=grad, value_fn=lambda v: loss(v, warm)[0]
+                grad, state, u, value=value, grad=grad, value_fn=lambda v: loss_value(v, warm)
             )
         else:
             updates, state = opt.update(grad, state, u)

@@ -198,13 +198,13 @@ def trajectory_kernel(cfg, system: trajectories.System, fixed, squeeze: bool) ->
     n, d = len(names), system.dof
     import jax.numpy as jnp
 
-    def one(row, fixed):
-        p = with_values(fixed, names, row[:n])
-        out = trajectories.solve_system(
-            system, jnp.full(d, row[n]), jnp.full(d, row[n + 1]), p, settings
-        )
+    def batch(rows, fixed):
+        p = jax.vmap(lambda row: with_values(fixed, names, row[:n]))(rows)
+        start = jnp.broadcast_to(rows[:, n, None], (len(rows), d))
+        speed = jnp.broadcast_to(rows[:, n + 1, None], (len(rows), d))
+        out = trajectories.solve_systems(system, start, speed, p, settings)
         if squeeze:
-            out = {**out, "x": out["x"][:, 0], "xdot": out["xdot"][:, 0]}
+            out = {**out, "x": out["x"][..., 0], "xdot": out["xdot"][..., 0]}
         return {f"traj_{k}": v for k, v in out.items()}
 
     axes_values = [a.values for a in cfg.axes]
@@ -216,7 +216,7 @@ def trajectory_kernel(cfg, system: trajectories.System, fixed, squeeze: bool) ->
         grid = points_at(axes_values, point)
         return np.concatenate([grid, x0[ic, None], v0[ic, None]], axis=1)
 
-    return GroupKernel(jax.vmap(one, in_axes=(0, None)), (fixed,), inputs)
+    return GroupKernel(batch, (fixed,), inputs)
 
 
 # ---- the layout of a model with equilibria on branches (the 3-point tube, the Duffing oscillator) ----

@@ -135,18 +135,30 @@ def refinement_variables(cfg: SweepConfig):
             f8,
             "first Hopf point",
             comment=f"first {axis} where a stable equilibrium loses stability to a complex pair "
-            "(a Hopf point), bisected between the samples",
+            "(a Hopf point), bisected between the samples on that equilibrium (followed by Newton); "
+            "NaN if the first stable equilibrium the samples lose is not lost that way (the search "
+            "stops finding it while it is still stable, or it meets a fold)",
         ),
     )
 
 
+#: bisection steps of the refinement study's x = 0 threshold and first Hopf point
+THRESHOLD_STEPS, HOPF_STEPS = 60, 40
+
+
 def make_refinement_kernel(cfg: SweepConfig, n_segments: int):
-    """Kernel for one segment count: inputs (B, 1) = the scaling index (0 fixed h, 1 fixed length)."""
-    from hosejax.numerics.roots import Search
+    """Kernel for one segment count: inputs (B, 1) = the scaling index (0 fixed h, 1 fixed length).
+
+    The samples of every row go through one `mpoint.analyze_batch` (one Newton queue for all of them).
+    The two thresholds are refined between the samples that bracket them, each on one equilibrium
+    followed by Newton, not by repeating the whole search: x = 0 by the sign of its leading real
+    part; the first Hopf point on the stable equilibrium that has the unstable complex pair after it."""
+    from hosejax.numerics.roots import Search, newton
 
     model = mpoint.MPoint(n_segments, cfg.mu_closure)
     (axis,) = cfg.axis_names
     values = jnp.asarray(cfg.axes[0].values)
+    n_values = values.shape[0]
     search: Search = cfg.search
     starts = jnp.asarray(search.start_points(model.dof))
     h0, n0 = cfg.params["h"], cfg.n_segments_list[0]
@@ -154,60 +166,109 @@ def make_refinement_kernel(cfg: SweepConfig, n_segments: int):
     scalings = [cfg.scalings[i] for i in range(len(cfg.scalings))]
     d = model.dof
 
-    def lead0(p):  # x = 0 is always an equilibrium
-        return mpoint.leading_eigenvalue(model, jnp.zeros(d), p)
+    def followed(x_start, p):
+        """The equilibrium Newton reaches from `x_start` at p, its leading eigenvalue (Re, Im), and
+        whether it converged (the search's own tolerance)."""
+        x, res = newton(
+            lambda z: mpoint.steady_residual(model, z, p),
+            x_start,
+            search.max_iterations,
+            jacobian=lambda z: mpoint.steady_jacobian(model, z, p),
+        )
+        ok = (res <= search.ftol) & jnp.all(jnp.isfinite(x))
+        return x, *mpoint.leading_eigenvalue(model, x, p), ok
 
-    def one(row, fixed):
+    def base_of(row, fixed):
         which = row[0].astype(jnp.int32)
         fixed_length = jnp.asarray([s == "fixed_length" for s in scalings])[which]
         h = jnp.where(fixed_length, length / n_segments, h0)
-        base = dataclasses.replace(fixed, h=h)
-        at = jax.vmap(lambda v: dataclasses.replace(base, **{axis: v}))
-        points = at(values)
-        a = jax.vmap(lambda q: mpoint.analyze(model, q, starts, search))(points)
+        return h, dataclasses.replace(fixed, h=h)
+
+    def refine(h, base, a):
+        """The thresholds of one row from its samples' analysis `a` (leading axis: the samples)."""
         stable = a["stable"] == 1
         mean_x = jnp.where(stable, jnp.mean(a["x"], axis=-1), -jnp.inf)
         best = jnp.max(mean_x, axis=1)
         lead = a["eig_re"][:, 0, 0]
-        # x = 0 threshold: the first sign change of its leading real part, refined by bisection
-        # (the first change of `lead < 0` from true to false; the side at lo is "stable")
+        # x = 0 threshold: the first sign change of its leading real part (the first change of
+        # `lead < 0` from true to false), refined below by bisection
         first = crossings.sign_changes(lead < 0, direction=-1, max_crossings=1)
         k = first.index[0]
-        lo, hi = crossings.bisect(
-            lambda mid: lead0(dataclasses.replace(base, **{axis: mid}))[0] < 0,
-            values[k],
-            values[k + 1],
-            60,
-            side_lo=True,
-        )
-        threshold = jnp.where(first.valid[0], crossings.midpoint(lo, hi), jnp.nan)
-        # the first loss of stability of a stable equilibrium to a complex pair (a Hopf point), at the
-        # resolution of the axis: a sample with stable equilibria followed by one with fewer, where the
-        # leading eigenvalue of some equilibrium is a complex pair with positive real part
+        # the first loss of stability of a stable equilibrium to a complex pair (a Hopf point): a
+        # sample with stable equilibria followed by one with fewer, where the leading eigenvalue of
+        # some equilibrium is a complex pair with positive real part
         lead_all = jnp.where(jnp.isfinite(a["eig_re"][:, :, 0]), a["eig_re"][:, :, 0], -jnp.inf)
-        complex_up = jnp.any(
-            (lead_all > 0) & (jnp.abs(jnp.nan_to_num(a["eig_im"][:, :, 0])) > 1e-9), axis=1
-        )
+        complex_up = (lead_all > 0) & (jnp.abs(jnp.nan_to_num(a["eig_im"][:, :, 0])) > 1e-9)
         n_stable = jnp.sum(stable, axis=1)
-        fewer = crossings.locate((n_stable[1:] < n_stable[:-1]) & complex_up[1:], 1)
+        fewer = crossings.locate(
+            (n_stable[1:] < n_stable[:-1]) & jnp.any(complex_up, axis=1)[1:], 1
+        )
         kh = fewer.index[0]
+        # the stable equilibrium at the earlier sample nearest to one with the unstable complex pair at
+        # the later sample, followed by Newton: a Hopf point only if it is that equilibrium, found
+        # again at the later sample with the pair (not one the search stopped finding, or a fold)
+        x_lo, x_hi = a["x"][kh], a["x"][kh + 1]
+        gap = jnp.max(jnp.abs(x_hi[:, None, :] - x_lo[None, :, :]), axis=-1)
+        gap = jnp.where(complex_up[kh + 1][:, None] & stable[kh][None, :], gap, jnp.inf)
+        j_lo = jnp.argmin(jnp.min(gap, axis=0))
 
-        def still_stable(
-            mid,
-        ):  # refine between the two samples: is the stable count still that at lo?
-            am = mpoint.analyze(model, dataclasses.replace(base, **{axis: mid}), starts, search)
-            return jnp.sum(am["stable"] == 1) >= n_stable[kh]
+        def step(i, c):
+            """One step of both refinements, through one (vmapped) `followed` for a smaller program:
+            the x = 0 threshold by bisection (x = 0 is always an equilibrium: Newton stays there);
+            the Hopf point: step 0 follows the equilibrium to the later sample, then bisection, each
+            Newton from the last stable end."""
+            (t_lo, t_hi), (h_lo, h_hi, x_stable, confirmed) = c
+            hopf_first_step = i == 0
+            mid_t = crossings.midpoint(t_lo, t_hi)
+            mid_h = jnp.where(hopf_first_step, h_hi, crossings.midpoint(h_lo, h_hi))
+            x, re, im, ok = jax.vmap(
+                lambda x0, v: followed(x0, dataclasses.replace(base, **{axis: v}))
+            )(jnp.stack([jnp.zeros(d), x_stable]), jnp.stack([mid_t, mid_h]))
+            t_stable = (re[0] < 0) & (i < THRESHOLD_STEPS)
+            t_unstable = (re[0] >= 0) & (i < THRESHOLD_STEPS)
+            confirmed = jnp.where(
+                hopf_first_step, ok[1] & (re[1] > 0) & (jnp.abs(im[1]) > 1e-9), confirmed
+            )
+            move = ~hopf_first_step & confirmed & ok[1] & (i <= HOPF_STEPS)
+            to_lo = move & (re[1] < 0)
+            return (
+                (jnp.where(t_stable, mid_t, t_lo), jnp.where(t_unstable, mid_t, t_hi)),
+                (
+                    jnp.where(to_lo, mid_h, h_lo),
+                    jnp.where(move & (re[1] >= 0), mid_h, h_hi),
+                    jnp.where(to_lo, x[1], x_stable),
+                    confirmed,
+                ),
+            )
 
-        hlo, hhi = crossings.bisect(still_stable, values[kh], values[kh + 1], 40, side_lo=True)
-        hopf = jnp.where(fewer.valid[0], crossings.midpoint(hlo, hhi), jnp.nan)
+        found = fewer.valid[0] & jnp.isfinite(jnp.min(gap))
+        (t_lo, t_hi), (h_lo, h_hi, _, confirmed) = jax.lax.fori_loop(
+            0,
+            max(THRESHOLD_STEPS, HOPF_STEPS + 1),
+            step,
+            ((values[k], values[k + 1]), (values[kh], values[kh + 1], x_lo[j_lo], found)),
+        )
+        threshold = jnp.where(first.valid[0], crossings.midpoint(t_lo, t_hi), jnp.nan)
+        hopf = jnp.where(confirmed, crossings.midpoint(h_lo, h_hi), jnp.nan)
         return {
             "h_used": h,
             "n_equilibria": a["count"],
-            "n_stable": jnp.sum(stable, axis=1).astype(jnp.int32),
+            "n_stable": n_stable.astype(jnp.int32),
             "lead_re_x0": lead,
             "stable_mean_x": jnp.where(jnp.isfinite(best), best, jnp.nan),
             "x0_threshold": threshold,
             "hopf_first": hopf,
         }
 
-    return jax.vmap(one, in_axes=(0, None))
+    def batch(rows, fixed):
+        h, base = jax.vmap(base_of, in_axes=(0, None))(rows, fixed)
+        # every sample of every row in one Newton queue
+        points = jax.vmap(
+            lambda b: jax.vmap(lambda v: dataclasses.replace(b, **{axis: v}))(values)
+        )(base)
+        flat = jax.tree.map(lambda leaf: leaf.reshape(-1), points)
+        a = mpoint.analyze_batch(model, flat, starts, search)
+        a = jax.tree.map(lambda leaf: leaf.reshape(rows.shape[0], n_values, *leaf.shape[1:]), a)
+        return jax.vmap(refine)(h, base, a)
+
+    return batch

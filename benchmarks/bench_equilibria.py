@@ -299,6 +299,9 @@ def run(quick: bool = False) -> dict:
         )
 
     sweep_rates, totals = [], []
+    from hosejax import limits
+
+    limits.no_hugepage_stalls()  # as `hosejax sweep` does first
     for _ in range(3):
         with tempfile.TemporaryDirectory() as tmp:
             cfg_out = parse_config(text + f"output: {Path(tmp) / 'b.h5'}\n")

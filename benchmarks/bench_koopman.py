@@ -150,6 +150,7 @@ def command_breakdown(snap, out, settings) -> dict:
     import importlib
     import io
 
+    from hosejax import limits
     from hosejax.camera.pipeline import read_snapshots
     from hosejax.koopman import files
     from hosejax.koopman import snapshots as snapshotsmod
@@ -159,7 +160,7 @@ def command_breakdown(snap, out, settings) -> dict:
     )  # the module (the package's dmd is the function)
 
     t = {}
-    files.no_hugepage_stalls()  # as the command does first
+    limits.no_hugepage_stalls()  # as the command does first
     t0 = time.perf_counter()
     snaps = read_snapshots(snap)
     t["read snapshot file (h5py)"] = time.perf_counter() - t0

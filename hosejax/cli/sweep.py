@@ -96,6 +96,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    from hosejax.limits import no_hugepage_stalls
     from hosejax.sweep import distributed
     from hosejax.sweep.config import load_config
     from hosejax.sweep.runner import run_sweep
@@ -103,6 +104,7 @@ def run(args) -> int:
 
     share = _share(args)
     cfg = load_config(args.config, args.overrides)
+    no_hugepage_stalls()  # every chunk's results come to the host in fresh arrays
     if args.print_config:
         from hosejax.sweep.config import resolved_config
 

@@ -21,6 +21,7 @@ from hosejax.camera.pipeline import read_snapshots
 from hosejax.errors import UserError
 from hosejax.koopman.dmd import DMDSettings, dmd_batch, one_blas_thread
 from hosejax.koopman.results import warnings_by_trial
+from hosejax.limits import no_hugepage_stalls
 
 LOGGER = logging.getLogger(__name__)
 
@@ -93,28 +94,6 @@ def analyse(snapshot_path: Path, settings: DMDSettings) -> dict:
         "xyz_mean": mean,
         "source": str(snapshot_path),
     }
-
-
-def no_hugepage_stalls() -> bool:
-    """Turn off numpy's transparent-huge-page hint (MADV_HUGEPAGE on every large array) where the
-    Linux kernel compacts memory for such pages when they are first touched (THP "defrag" set to
-    "always" or "madvise"); returns whether it did.
-
-    This command allocates a few GB of fresh arrays (the snapshots, the modes), and on such a kernel
-    each 2 MB page waits for compaction: measured on the 2-core test machine, the first touch of a
-    1 GB array took 2.4 s with the hint and 0.7 s without, and reading the 1.4 GB snapshot file of
-    4096 trials 5.8 s (of which 0.3 s reading the data into memory already touched). Without the
-    hint the kernel maps 4 kB pages (still huge pages under defrag "always")."""
-    try:
-        with open("/sys/kernel/mm/transparent_hugepage/defrag") as f:
-            mode = f.read()
-        from numpy._core.multiarray import _set_madvise_hugepage
-    except (OSError, ImportError):
-        return False
-    if "[always]" not in mode and "[madvise]" not in mode:
-        return False
-    _set_madvise_hugepage(False)
-    return True
 
 
 def mean_mode_of(eigenvalues: np.ndarray) -> np.ndarray:

@@ -142,8 +142,9 @@ def refinement_variables(cfg: SweepConfig):
     )
 
 
-#: bisection steps of the refinement study's x = 0 threshold and first Hopf point
-THRESHOLD_STEPS, HOPF_STEPS = 60, 40
+#: bisection steps of the refinement study's x = 0 threshold and first Hopf point (a sample spacing
+#: of 1 halved 60 times is below an ulp of the values)
+BISECTION_STEPS = 60
 
 
 def make_refinement_kernel(cfg: SweepConfig, n_segments: int):
@@ -212,44 +213,45 @@ def make_refinement_kernel(cfg: SweepConfig, n_segments: int):
         gap = jnp.where(complex_up[kh + 1][:, None] & stable[kh][None, :], gap, jnp.inf)
         j_lo = jnp.argmin(jnp.min(gap, axis=0))
 
-        def step(i, c):
-            """One step of both refinements, through one (vmapped) `followed` for a smaller program:
-            the x = 0 threshold by bisection (x = 0 is always an equilibrium: Newton stays there);
-            the Hopf point: step 0 follows the equilibrium to the later sample, then bisection, each
-            Newton from the last stable end."""
-            (t_lo, t_hi), (h_lo, h_hi, x_stable, confirmed) = c
-            hopf_first_step = i == 0
-            mid_t = crossings.midpoint(t_lo, t_hi)
-            mid_h = jnp.where(hopf_first_step, h_hi, crossings.midpoint(h_lo, h_hi))
+        # both refinements as two lanes of one loop through one (vmapped) `followed`, for a smaller
+        # program: lane 0 the x = 0 threshold (x = 0 is always an equilibrium: Newton stays there),
+        # lane 1 the Hopf point on x_lo[j_lo]. Step 0 follows each lane's equilibrium to the later
+        # sample, where it must be found on the unstable side (the Hopf lane: with a complex pair);
+        # then bisection on the side `Re < 0`, each Newton from the last stable end.
+        hopf_lane = jnp.asarray([False, True])
+
+        def step(i, lanes):
+            lo, hi, x_stable, confirmed = lanes
+            first_step = i == 0
+            mid = jnp.where(first_step, hi, crossings.midpoint(lo, hi))
             x, re, im, ok = jax.vmap(
                 lambda x0, v: followed(x0, dataclasses.replace(base, **{axis: v}))
-            )(jnp.stack([jnp.zeros(d), x_stable]), jnp.stack([mid_t, mid_h]))
-            t_stable = (re[0] < 0) & (i < THRESHOLD_STEPS)
-            t_unstable = (re[0] >= 0) & (i < THRESHOLD_STEPS)
-            confirmed = jnp.where(
-                hopf_first_step, ok[1] & (re[1] > 0) & (jnp.abs(im[1]) > 1e-9), confirmed
-            )
-            move = ~hopf_first_step & confirmed & ok[1] & (i <= HOPF_STEPS)
-            to_lo = move & (re[1] < 0)
+            )(x_stable, mid)
+            stable_side = re < 0
+            unstable_there = ok & ~stable_side & (~hopf_lane | (jnp.abs(im) > 1e-9))
+            confirmed = jnp.where(first_step, confirmed & unstable_there, confirmed)
+            move = ~first_step & confirmed & ok
+            to_lo = move & stable_side
             return (
-                (jnp.where(t_stable, mid_t, t_lo), jnp.where(t_unstable, mid_t, t_hi)),
-                (
-                    jnp.where(to_lo, mid_h, h_lo),
-                    jnp.where(move & (re[1] >= 0), mid_h, h_hi),
-                    jnp.where(to_lo, x[1], x_stable),
-                    confirmed,
-                ),
+                jnp.where(to_lo, mid, lo),
+                jnp.where(move & ~stable_side, mid, hi),
+                jnp.where(to_lo[:, None], x, x_stable),
+                confirmed,
             )
 
-        found = fewer.valid[0] & jnp.isfinite(jnp.min(gap))
-        (t_lo, t_hi), (h_lo, h_hi, _, confirmed) = jax.lax.fori_loop(
+        found = jnp.stack([first.valid[0], fewer.valid[0] & jnp.isfinite(jnp.min(gap))])
+        lo, hi, _, confirmed = jax.lax.fori_loop(
             0,
-            max(THRESHOLD_STEPS, HOPF_STEPS + 1),
+            BISECTION_STEPS + 1,
             step,
-            ((values[k], values[k + 1]), (values[kh], values[kh + 1], x_lo[j_lo], found)),
+            (
+                jnp.stack([values[k], values[kh]]),
+                jnp.stack([values[k + 1], values[kh + 1]]),
+                jnp.stack([jnp.zeros(d), x_lo[j_lo]]),
+                found,
+            ),
         )
-        threshold = jnp.where(first.valid[0], crossings.midpoint(t_lo, t_hi), jnp.nan)
-        hopf = jnp.where(confirmed, crossings.midpoint(h_lo, h_hi), jnp.nan)
+        threshold, hopf = jnp.where(confirmed, crossings.midpoint(lo, hi), jnp.nan)
         return {
             "h_used": h,
             "n_equilibria": a["count"],

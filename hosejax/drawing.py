@@ -58,7 +58,19 @@ SYMBOLS = {
     "h": "$h$",
     "T": "$T$",
     "mu0": r"$\mu_0$",
+    "gamma": r"$\gamma$",
+    "omega": r"$\omega$",
+    "Omega": r"$\Omega$",
+    "tau": r"$\tau$",
+    "lambda": r"$\lambda$",
+    "sigma": r"$\sigma$",
+    "kappa": r"$\kappa$",
+    "u": "$u$",
+    "u_cf": r"$u_{\mathrm{cf}}$",
 }
+
+#: panel labels, in order: (a), (b), ...
+PANEL_LETTERS = "abcdefghijklmnopqrstuvwxyz"
 
 
 class PlotError(UserError, ValueError):
@@ -69,14 +81,44 @@ def color(branch: int) -> str:
     return BRANCH_COLORS[branch % len(BRANCH_COLORS)]
 
 
+def unit_text(unit: str) -> str:
+    """A unit as matplotlib draws it: powers in mathtext ("kg/m^3" -> "kg/m$^{3}$", "1/s^2" ->
+    "1/s$^{2}$"); "" and "1" (dimensionless) stay as they are."""
+    import re
+
+    return re.sub(r"\^(-?\d+)", r"$^{\1}$", unit)
+
+
+def with_unit(text: str, unit: str) -> str:
+    """`text [unit]` with the unit in mathtext (`unit_text`), or `text` alone for a dimensionless
+    quantity (unit "" or "1")."""
+    return f"{text} [{unit_text(unit)}]" if unit and unit != "1" else text
+
+
 def axis_label(name: str, result=None) -> str:
     """The label of an axis: its symbol and the unit its coordinate in `result` declares."""
     unit = ""
     if result is not None and name in result.file:
         unit = result.file[name].attrs.get("units", "")
         unit = unit.decode() if isinstance(unit, bytes) else str(unit)
-    symbol = SYMBOLS.get(name, name)
-    return f"{symbol} [{unit}]" if unit and unit != "1" else symbol
+    return with_unit(SYMBOLS.get(name, name), unit)
+
+
+def label_panels(axes, x: float = -0.02, y: float = 1.02, fontsize: int = 11) -> None:
+    """Write (a), (b), ... at the top left of each axes of `axes` (in order), outside the data area,
+    as a text artist whose text is exactly "(a)", "(b)", ... (the figure tests look for it)."""
+    for letter, ax in zip(PANEL_LETTERS, list(axes), strict=False):
+        text = ax.text2D if getattr(ax, "name", "") == "3d" else ax.text
+        text(
+            x,
+            y,
+            f"({letter})",
+            transform=ax.transAxes,
+            ha="right",
+            va="bottom",
+            fontsize=fontsize,
+            fontweight="bold",
+        )
 
 
 def branch_label(branch: int) -> str:

@@ -32,11 +32,11 @@ FLAPPING  := sweeps/flapping
 STEPS := $(foreach config,$(CONFIGS),sweep|$(config)|--force plot|sweeps/$(basename $(notdir $(config))).h5) \
   fit|configs/fit_fold_at_half.yaml|--force plot|sweeps/fold_at_half.yaml \
   fit|configs/fit_equilibria.yaml|--force plot|sweeps/fit_equilibria.yaml \
-  synth|--out|$(SYNTHETIC)|--noise|2|--tilt|0.5|--force \
-  track|--left|$(SYNTHETIC)/left|--right|$(SYNTHETIC)/right|--rest-left|$(SYNTHETIC)/rest_left.png|--rest-right|$(SYNTHETIC)/rest_right.png|--dt|1|--out|$(SYNTHETIC)/snapshots.h5|--force \
+  synth|--out|$(SYNTHETIC)/frames|--noise|2|--tilt|0.5|--force \
+  track|--left|$(SYNTHETIC)/frames/left|--right|$(SYNTHETIC)/frames/right|--rest-left|$(SYNTHETIC)/frames/rest_left.png|--rest-right|$(SYNTHETIC)/frames/rest_right.png|--dt|1|--out|$(SYNTHETIC)/snapshots.h5|--force \
   koopman|$(SYNTHETIC)/snapshots.h5|--out|$(SYNTHETIC)/koopman.h5|--force plot|$(SYNTHETIC)/koopman.h5 \
-  synth|--pipe|--u|5.4|--out|$(FLAPPING)|--noise|2|--force \
-  track|--left|$(FLAPPING)/left|--right|$(FLAPPING)/right|--rest-left|$(FLAPPING)/rest_left.png|--rest-right|$(FLAPPING)/rest_right.png|--dt|0.025|--out|$(FLAPPING)/snapshots.h5|--force \
+  synth|--pipe|--u|5.4|--out|$(FLAPPING)/frames|--noise|2|--force \
+  track|--left|$(FLAPPING)/frames/left|--right|$(FLAPPING)/frames/right|--rest-left|$(FLAPPING)/frames/rest_left.png|--rest-right|$(FLAPPING)/frames/rest_right.png|--dt|0.025|--out|$(FLAPPING)/snapshots.h5|--force \
   koopman|$(FLAPPING)/snapshots.h5|--out|$(FLAPPING)/koopman.h5|--force plot|$(FLAPPING)/koopman.h5
 
 # the figures; the inverse problems (a fold put at u0 = 0.5, parameters fitted to measured
@@ -44,7 +44,8 @@ STEPS := $(foreach config,$(CONFIGS),sweep|$(config)|--force plot|sweeps/$(basen
 # flapping pipe past its flutter boundary, filmed, tracked and analysed (the README's walk-throughs)
 run: $(STAMP)
 	@printf '%s\n' $(foreach step,$(STEPS),'$(step)') | tr '|' ' ' | $(BIN)/hosejax batch -
-	@echo "done: results (.h5) and figures (.png) are in sweeps/"
+	@echo "done: results (.h5) and the figures listed above (.png) are in sweeps/; the camera frames of the"
+	@echo "§5 experiments are in sweeps/synthetic/frames/ and sweeps/flapping/frames/"
 
 ## The test suite (float64 everywhere), one worker per core (pytest-xdist; a test file stays on one
 ## worker, so the programs its tests share compile once).

@@ -62,6 +62,7 @@ extra_javascript:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Gallery: gallery.md
   - Tutorials:
       - Sweep and plot (equilibrium surfaces): tutorials/sweep-and-plot.md
       - Trajectories (Fig 3.1): tutorials/trajectories.md

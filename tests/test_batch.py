@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import json
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -114,3 +115,18 @@ def test_the_compile_clock_counts_a_fresh_compile_and_not_a_cached_one():
 def test_usage_error_is_the_error_type_of_a_bad_line():
     with pytest.raises(UsageError, match="line 1"):
         read_steps("frobnicate\n", "x")
+
+
+def test_the_figures_the_plot_steps_drew_are_listed_at_the_end(tmp_path, capsys):
+    config = tmp_path / "line.yaml"
+    config.write_text(
+        "name: line\nmodel: tube3\ngrid:\n  u0: {start: 0.1, stop: 1.0, num: 5}\n"
+        f"compute: [equilibria]\noutput: {tmp_path / 'line.h5'}\n"
+    )
+    text = f"sweep {config} --quiet\nplot {tmp_path / 'line.h5'} --out {tmp_path / 'figs'}\n"
+    assert _batch(tmp_path, text) == 0
+    out = capsys.readouterr().out.splitlines()
+    drawn = [line for line in out if line.endswith(".png") and not line.startswith(" ")]
+    assert drawn and out[-len(drawn) - 1] == f"figures drawn ({len(drawn)}):"
+    assert [line.strip() for line in out[-len(drawn) :]] == drawn  # the plot step's own lines
+    assert all(Path(p).exists() for p in drawn)

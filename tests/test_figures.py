@@ -60,6 +60,9 @@ def test_config_runs_and_plots_on_a_reduced_grid(path, tmp_path, capsys):
     assert main(["plot", str(tmp_path / f"{cfg.name}.h5"), "--out", str(tmp_path)]) == 0
     pngs = [Path(line) for line in capsys.readouterr().out.split() if line.endswith(".png")]
     assert pngs and all(p.exists() and p.stat().st_size > 10_000 for p in pngs)
+    from hosejax.plots.gallery import ENTRIES
+
+    assert {p.name for p in pngs} <= {e.path for e in ENTRIES}  # the docs' gallery shows each
     import matplotlib.image as mpimg
 
     image = mpimg.imread(pngs[0])

@@ -134,6 +134,7 @@ def _read(path: str) -> tuple[str, str]:
 
 def run(args) -> int:
     from hosejax.cli import main
+    from hosejax.cli import plot as plot_command
 
     text, source = _read(args.file)
     steps = read_steps(text, source)
@@ -146,6 +147,7 @@ def run(args) -> int:
     timings = []
     first_failure = 0
     start = time.perf_counter()
+    drawn_before = len(plot_command.WRITTEN)
     for i, step in enumerate(steps, start=1):
         sys.stdout.flush()  # the steps' results and the headers in the order they happened
         if not args.quiet:
@@ -163,7 +165,17 @@ def run(args) -> int:
                 break
     if not args.quiet:
         _report(timings, len(steps), time.perf_counter() - start)
+    _list_figures(plot_command.WRITTEN[drawn_before:])
     return first_failure
+
+
+def _list_figures(paths) -> None:
+    """The figures the batch's plot steps drew, on stdout, after the steps' own output."""
+    if not paths:
+        return
+    print(f"figures drawn ({len(paths)}):")
+    for path in paths:
+        print(f"  {path}")
 
 
 def _output_flags(args) -> list[str]:

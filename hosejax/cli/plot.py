@@ -60,6 +60,10 @@ def _offscreen() -> None:
         matplotlib.use("Agg")
 
 
+#: every figure file this process's `hosejax plot` runs wrote, in order (`hosejax batch` lists them)
+WRITTEN: list[Path] = []
+
+
 def run(args) -> int:
     sources = input_files(
         args.results,
@@ -72,5 +76,6 @@ def run(args) -> int:
     for source in sources:  # each file's figures are drawn and saved before the next is read
         outdir = Path(args.out) if args.out else source.parent
         for path in save_figures(figures(source), outdir, format=args.format, dpi=args.dpi):
+            WRITTEN.append(path)
             print(path)
     return 0

@@ -36,7 +36,7 @@ STEPS := $(foreach config,$(CONFIGS),sweep|$(config)|--force plot|sweeps/$(basen
   track|--left|$(SYNTHETIC)/frames/left|--right|$(SYNTHETIC)/frames/right|--rest-left|$(SYNTHETIC)/frames/rest_left.png|--rest-right|$(SYNTHETIC)/frames/rest_right.png|--dt|1|--out|$(SYNTHETIC)/snapshots.h5|--force \
   koopman|$(SYNTHETIC)/snapshots.h5|--out|$(SYNTHETIC)/koopman.h5|--force plot|$(SYNTHETIC)/koopman.h5 \
   synth|--pipe|--u|5.4|--out|$(FLAPPING)/frames|--noise|2|--force \
-  track|--left|$(FLAPPING)/frames/left|--right|$(FLAPPING)/frames/right|--rest-left|$(FLAPPING)/frames/rest_left.png|--rest-right|$(FLAPPING)/frames/rest_right.png|--dt|0.025|--out|$(FLAPPING)/snapshots.h5|--force \
+  track|--left|$(FLAPPING)/frames/left|--right|$(FLAPPING)/frames/right|--rest-left|$(FLAPPING)/frames/rest_left.png|--rest-right|$(FLAPPING)/frames/rest_right.png|--dt|0.025|--time-unit|1|--out|$(FLAPPING)/snapshots.h5|--force \
   koopman|$(FLAPPING)/snapshots.h5|--out|$(FLAPPING)/koopman.h5|--force plot|$(FLAPPING)/koopman.h5
 
 # the figures; the inverse problems (a fold put at u0 = 0.5, parameters fitted to measured

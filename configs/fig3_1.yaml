@@ -13,3 +13,5 @@ trajectories:
   xdot0: {start: 10.0, stop: -25.0, num: 36}
   rtol: 1e-10
   atol: 1e-10
+plot:
+  title: "Fig 3.1: trajectories $x(\\tau)$ from $x(0) = 0$, $x'(0)$ from 10 to $-25$, parameters (3.40)"

@@ -5,3 +5,5 @@ model: tube3
 grid:
   u0: {start: 0.0, stop: 2.0, num: 2001}
 compute: [equilibria, folds]
+plot:
+  title: "Fig 3.2: real equilibria of the 3-point tube against the inflow speed $u_0$, parameters (3.49)"

@@ -5,3 +5,5 @@ model: tube3
 grid:
   u0: {start: 0.01, stop: 0.5, num: 1000}
 compute: [equilibria, stability, folds]
+plot:
+  title: "Fig 3.3: equilibria and the real parts of their characteristic roots against $u_0$, parameters (3.49)"

@@ -6,3 +6,5 @@ params: {u0: 1.0}
 grid:
   alpha: {start: 0.01, stop: 100.0, num: 1000, spacing: log}
 compute: [equilibria, stability]
+plot:
+  title: "Fig 3.4: equilibria and stability against the tube's linear density $\\alpha$, (3.49) with $u_0 = 1$ m/s"

@@ -6,3 +6,5 @@ params: {u0: 1.0}
 grid:
   xi: {start: 0.01, stop: 150.0, num: 1500}
 compute: [equilibria, stability, folds]
+plot:
+  title: "Fig 3.5: equilibria and stability against the stretch stiffness $\\xi$, (3.49) with $u_0 = 1$ m/s"

@@ -8,4 +8,4 @@ grid:
   xi: {start: 0.01, stop: 15.0, num: 150}
 compute: [equilibria, stability, folds]
 fold_axis: u0
-plot: {kind: equilibrium_surface}
+plot: {kind: equilibrium_surface, title: "Fig 3.6: equilibrium surfaces over ($u_0$, $\\xi$), parameters (3.49)"}

@@ -7,3 +7,4 @@ grid:
   rho: {start: 3.0, stop: 20.0, num: 150}
 compute: [equilibria, folds]
 fold_axis: u0
+plot: {title: "Fig 3.7: equilibrium surfaces over ($u_0$, $\\rho$), parameters (3.49)"}

@@ -6,4 +6,4 @@ grid:
   u0: {start: 0.01, stop: 1.0, num: 200}
   xi: {start: 0.0, stop: 15.0, num: 150}
 compute: [equilibria, stability]
-plot: {kind: stability_surface, branches: [1]}
+plot: {kind: stability_surface, branches: [1], title: "Fig 3.8: Re $r$ of the upper equilibrium (branch 1) over ($u_0$, $\\xi$), (3.49)"}

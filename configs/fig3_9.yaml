@@ -7,4 +7,4 @@ grid:
   u0: {start: 0.01, stop: 1.0, num: 200}
   xi: {start: 0.0, stop: 15.0, num: 150}
 compute: [equilibria, stability]
-plot: {kind: stability_surface, branches: [0, 1]}
+plot: {kind: stability_surface, branches: [0, 1], title: "Fig 3.9: Re $r$ of $x_0 = 0$ (branch 0) and branch 1 over ($u_0$, $\\xi$), (3.49)"}

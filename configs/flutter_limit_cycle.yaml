@@ -11,4 +11,6 @@ grid:
 compute: [critical_flow, limit_cycle]
 critical_flow: {u_max: 12, samples: 120}
 limit_cycle: {t1: 300, samples: 3001}
+plot:
+  title: "The flapping hose: the articulated pipe ($N = 4$ joints, $\\beta = 0.2$, horizontal) past its flutter boundary"
 output: sweeps/flutter_limit_cycle.h5

@@ -10,4 +10,6 @@ grid:
   gamma: {values: [0.0, 10.0, 20.0, 30.0, 40.0, 50.0]}
 compute: [critical_flow]
 critical_flow: {u_max: 20, samples: 200, max_crossings: 4}
+plot:
+  title: "The garden-hose instability: critical flow velocity $u_{\\mathrm{cf}}(\\beta)$ of the articulated pipe ($N = 16$ joints, no damping)"
 output: sweeps/flutter_map.h5

@@ -9,3 +9,4 @@ grid:
   F1: {start: 0.5, stop: 4.0, num: 32}
 compute: [equilibria, stability, folds]
 fold_axis: u0
+plot: {title: "Equilibria and stability over ($u_0$, $\\xi$, $\\rho$, $F_1$), the rest (3.49)"}

@@ -95,13 +95,105 @@ def with_unit(text: str, unit: str) -> str:
     return f"{text} [{unit_text(unit)}]" if unit and unit != "1" else text
 
 
+def symbol(name: str) -> str:
+    """The mathtext of a parameter or variable name: `SYMBOLS` (`xi` -> $\\xi$), else `x2` ->
+    $x_{2}$, a single letter in math italics, anything else upright ($\\mathrm{name}$)."""
+    if name in SYMBOLS:
+        return SYMBOLS[name]
+    if len(name) > 1 and name[0].isalpha() and name[1:].isdigit():
+        return f"${name[0]}_{{{name[1:]}}}$"
+    if len(name) == 1 and name.isalpha():
+        return f"${name}$"
+    return rf"$\mathrm{{{name}}}$"
+
+
+def unit_of(result, name: str) -> str:
+    """The unit `result` declares for `name` (a swept axis or a variable of its file), else the unit
+    of its model's parameter of that name (`Result.parameter_unit`); "" when none is declared."""
+    if result is None:
+        return ""
+    if name in result.file:
+        unit = result.file[name].attrs.get("units", "")
+        return unit.decode() if isinstance(unit, bytes) else str(unit)
+    lookup = getattr(result, "parameter_unit", None)
+    return lookup(name) if callable(lookup) else ""
+
+
+def value_text(name: str, value: float, unit: str = "", fmt: str = ".6g", error=None) -> str:
+    """`name = value [± error] [unit]`, the name and number in mathtext and the unit after them
+    ("$u_0 = 0.300895$ m/s", "$\\xi = 1.998 \\pm 0.0053$ N"); no unit for a dimensionless one."""
+    err = rf" \pm {error:.2g}" if error is not None else ""
+    text = f"${symbol(name).strip('$')} = {float(value):{fmt}}{err}$"
+    return f"{text} {unit_text(unit)}" if unit and unit != "1" else text
+
+
+def params_text(result, skip=(), fmt: str = "g") -> str:
+    """The fixed parameters of `result` in mathtext with their units ("$h = 0.1$ m, $\\beta = 3$"),
+    for a figure's caption line; the swept axes and `skip` are left out."""
+    return ", ".join(
+        value_text(k, v, unit_of(result, k), fmt)
+        for k, v in result.params().items()
+        if k not in skip and k not in result.axes
+    )
+
+
 def axis_label(name: str, result=None) -> str:
     """The label of an axis: its symbol and the unit its coordinate in `result` declares."""
-    unit = ""
-    if result is not None and name in result.file:
-        unit = result.file[name].attrs.get("units", "")
-        unit = unit.decode() if isinstance(unit, bytes) else str(unit)
+    unit = unit_of(result, name) if result is not None else ""
     return with_unit(SYMBOLS.get(name, name), unit)
+
+
+def drawn_handles(ax) -> list:
+    """The panel's labelled artists that draw at least one finite point: what a legend may list."""
+    out = []
+    for artist in list(ax.lines) + list(ax.collections):
+        label = artist.get_label()
+        if not label or label.startswith("_") or not artist.get_visible():
+            continue
+        if hasattr(artist, "get_xydata"):
+            xy = np.asarray(artist.get_xydata(), float)
+        else:
+            xy = np.asarray(artist.get_offsets(), float)
+        if xy.size and np.isfinite(xy.reshape(-1, 2)).all(axis=1).any():
+            out.append(artist)
+    return out
+
+
+def legend_outside(ax, fontsize: int = 7, **kw):
+    """A legend just right of the panel, outside its data area (it never covers data)."""
+    return ax.legend(
+        fontsize=fontsize, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kw
+    )
+
+
+def legend_below(ax, ncol: int = 2, title: str | None = None):
+    """A legend of what the panel draws (`drawn_handles`), under the panel, outside its data area."""
+    handles = drawn_handles(ax)
+    if not handles:
+        return None
+    return ax.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.14),
+        ncol=ncol,
+        fontsize=7,
+        title=title,
+        title_fontsize=7,
+        frameon=False,
+    )
+
+
+def integer_ticks(axis, log: bool = False) -> None:
+    """Integer ticks only on a count axis (`ax.xaxis` / `ax.yaxis`; a log one: 1, 10, 100, ...
+    written as integers)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
+
+    if log:
+        axis.set_major_locator(LogLocator(base=10))
+        axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.0f}"))
+        axis.set_minor_formatter(NullFormatter())
+    else:
+        axis.set_major_locator(MaxNLocator(integer=True))
 
 
 def label_panels(axes, x: float = -0.02, y: float = 1.02, fontsize: int = 11) -> None:
@@ -161,11 +253,6 @@ def title(result, spec, default: str) -> str:
         return spec.title
     desc = str(result.attrs.get("description", "") or "")
     return desc or default
-
-
-def fixed_text(result, skip=()) -> str:
-    params = result.params()
-    return ", ".join(f"{k}={v:g}" for k, v in params.items() if k not in skip)
 
 
 def selected_branches(spec, n_branches: int) -> list[int]:
@@ -234,12 +321,16 @@ def save(fig, path, dpi: int = DPI, tight: bool = True):
     return path
 
 
-def style_axis(ax, result, axis: str, ylabel: str, title: str) -> None:
-    """Labels, grid, legend and log scale (for log-spaced axes) of a line panel."""
-    ax.set_xlabel(axis_label(axis, result))
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    if result.spacing(axis) == "log":
-        ax.set_xscale("log")
+def count_scale(q, colors) -> tuple:
+    """`(cmap, norm, ticks)` of a discrete colour scale with exactly the counts that occur in `q`
+    (finite values), count k drawn in `colors[k]` (the last colour for larger counts)."""
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    q = np.asarray(q, float)
+    finite = q[np.isfinite(q)]
+    present = np.unique(finite).astype(int) if finite.size else np.zeros(1, int)
+    cmap = ListedColormap([colors[min(int(k), len(colors) - 1)] for k in present])
+    edges = np.concatenate(
+        [[present[0] - 0.5], (present[1:] + present[:-1]) / 2.0, [present[-1] + 0.5]]
+    )
+    return cmap, BoundaryNorm(edges, len(present)), present

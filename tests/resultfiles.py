@@ -1,6 +1,7 @@
 """Shared by the tests of result files: every dataset of a file, the comparison of two results value
 for value, and a sweep long enough (35 chunks of about 0.1 s each) to be killed, found running or
-stopped in the middle. Nothing here imports hosejax."""
+stopped in the middle, and a snapshot file of given centrelines (`snapshot_file`, the one function
+that imports hosejax, when called)."""
 
 from __future__ import annotations
 
@@ -49,3 +50,35 @@ def write_config(tmp_path, body: str, name: str = "s"):
     path = tmp_path / f"{name}.yaml"
     path.write_text(textwrap.dedent(body).format(out=tmp_path / f"{name}.h5"))
     return path
+
+
+def snapshot_file(path, xyz, dt, valid=None, angle_deg=0.0, time_unit="s"):
+    """A snapshot file (as `hosejax track` writes) of the centrelines `xyz` (trial, frame, point, 3),
+    frames `dt` apart in `time_unit`; `valid` (trial, frame, point) defaults to every point."""
+    import types
+
+    from hosejax.camera.pipeline import Snapshots, write_snapshots
+
+    trials, frames = xyz.shape[:2]
+    one = types.SimpleNamespace(left="l", right="r", rest_left="a", rest_right="b")
+    return write_snapshots(
+        path,
+        Snapshots(
+            xyz=xyz,
+            valid=np.ones(xyz.shape[:3], bool) if valid is None else valid,
+            time=dt * np.arange(frames),
+            centre_left=np.zeros((trials, frames, 3)),
+            centre_right=np.zeros((trials, frames, 3)),
+            rest_left=np.zeros((trials, 3)),
+            rest_right=np.zeros((trials, 3)),
+            threshold_left=np.zeros(trials),
+            threshold_right=np.zeros(trials),
+            arc_step=np.ones(trials),
+            trials=[one] * trials,
+            dt=dt,
+            angle_deg=angle_deg,
+            scale=None,
+            units="px",
+            time_unit=time_unit,
+        ),
+    )

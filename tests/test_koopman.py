@@ -433,32 +433,9 @@ def test_settings_validation_messages():
 
 
 def _snapshot_file(path, xyz, valid, dt=0.5):
-    import types
+    from resultfiles import snapshot_file
 
-    from hosejax.camera.pipeline import Snapshots, write_snapshots
-
-    trials, frames = xyz.shape[:2]
-    one = types.SimpleNamespace(left="l", right="r", rest_left="a", rest_right="b")
-    return write_snapshots(
-        path,
-        Snapshots(
-            xyz=xyz,
-            valid=valid,
-            time=dt * np.arange(frames),
-            centre_left=np.zeros((trials, frames, 3)),
-            centre_right=np.zeros((trials, frames, 3)),
-            rest_left=np.zeros((trials, 3)),
-            rest_right=np.zeros((trials, 3)),
-            threshold_left=np.zeros(trials),
-            threshold_right=np.zeros(trials),
-            arc_step=np.ones(trials),
-            trials=[one] * trials,
-            dt=dt,
-            angle_deg=0.0,
-            scale=None,
-            units="px",
-        ),
-    )
+    return snapshot_file(path, xyz, dt, valid)
 
 
 @pytest.mark.parametrize("lose_one", [False, True])

@@ -61,6 +61,7 @@ class Snapshots:
     angle_deg: float
     scale: float | None
     units: str
+    time_unit: str = "s"  # of `time` and `dt`: "s", or "1" for a dimensionless time
 
 
 def _same_frames(trial: Trial, left_paths, right_paths, left, right) -> None:
@@ -161,6 +162,7 @@ def track(
     log=None,
     refine: int = 1,
     smooth: float = 2.0,
+    time_unit: str = "s",
 ) -> Snapshots:
     """Run the camera pipeline on every trial (see the module doc). Raises CameraError on bad input.
 
@@ -169,9 +171,15 @@ def track(
     thesis's (5.23) on the raw centreline) default to the settings that track synthetic data best.
 
     Progress (frames read) and the steps go to the ``hosejax`` logger (`hosejax.progress`); `log`, a
-    callable taking a message, is kept for compatibility (it is told each trial's folders)."""
+    callable taking a message, is kept for compatibility (it is told each trial's folders).
+    `time_unit` is the unit of `dt` ("s", or "1" for a dimensionless time), recorded in the file."""
     if not dt > 0:
-        raise CameraError(f"--dt must be > 0 seconds, got {dt}")
+        raise CameraError(f"--dt must be > 0, got {dt}")
+    time_unit = str(time_unit).strip()
+    if not time_unit or any(c.isspace() for c in time_unit):
+        raise CameraError(
+            f"--time-unit must be one word (s, ms, or 1 for a dimensionless time), got {time_unit!r}"
+        )
     if not 0 < angle_deg < 180:
         raise CameraError(f"--angle must be between 0 and 180 degrees (exclusive), got {angle_deg}")
     if points < 2:
@@ -210,6 +218,7 @@ def track(
         angle_deg=float(angle_deg),
         scale=scale,
         units="px" if scale is None else "length units (--scale per pixel)",
+        time_unit=time_unit,
     )
 
 
@@ -234,7 +243,7 @@ def write_snapshots(path: Path, s: Snapshots, force: bool = False) -> Path:
         h5files.dimension(
             f, "trial", np.arange(ntrial), long_name="trial", comment="a pair of frame folders"
         )
-        h5files.dimension(f, "time", s.time, "s", "time", "of each frame, frame k at k dt")
+        h5files.dimension(f, "time", s.time, s.time_unit, "time", "of each frame, frame k at k dt")
         h5files.dimension(
             f,
             "point",
@@ -290,6 +299,7 @@ def write_snapshots(path: Path, s: Snapshots, force: bool = False) -> Path:
             f, "arc_step", s.arc_step, ("trial",), s.units, "arc length between points"
         )
         f.attrs["dt"] = s.dt
+        f.attrs["time_units"] = s.time_unit
         f.attrs["angle_deg"] = s.angle_deg
         f.attrs["units"] = s.units
         if s.scale is not None:
@@ -347,5 +357,10 @@ def read_snapshots(path: Path) -> dict:
             "time": np.asarray(f["time"][...]),
             "dt": dt,
             "units": str(f.attrs.get("units", "px")),
+            "time_units": _text_attr(f.attrs.get("time_units", "s")),
             "path": path,
         }
+
+
+def _text_attr(value) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)

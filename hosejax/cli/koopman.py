@@ -6,6 +6,8 @@ import json
 import logging
 from pathlib import Path
 
+import numpy as np
+
 from hosejax.cli.common import UsageError, count, input_file, number
 
 __all__ = ["add_parser", "run"]
@@ -91,11 +93,19 @@ def run(args) -> int:
 
 def print_summary(a: dict, settings, out: Path) -> None:
     """The per-trial summary on stdout: rank, condition number, mean mode and leading modes."""
-    from hosejax.koopman.results import leading_modes
+    from hosejax.koopman.results import NORM_SHARE, PERSISTENCE_FACTOR, is_pair, leading_modes
+    from hosejax.plots.koopman import DIMENSIONLESS
 
-    lines = [
-        f"{settings.method} DMD of {a['source']} (dt = {a['dt']:g} s, Nyquist {0.5 / a['dt']:g} Hz):"
-    ]
+    frames = _frames(a)
+    unit = str(a.get("time_units", "s"))
+    seconds = unit == "s"
+    if seconds:
+        header = f"dt = {a['dt']:g} s, Nyquist {0.5 / a['dt']:g} Hz"
+    elif unit in DIMENSIONLESS:
+        header = f"dt = {a['dt']:g} (dimensionless time), Nyquist pi/dt = {np.pi / a['dt']:g} per unit time"
+    else:
+        header = f"dt = {a['dt']:g} {unit}, Nyquist pi/dt = {np.pi / a['dt']:g} rad/{unit}"
+    lines = [f"{settings.method} DMD of {a['source']} ({header}):"]
     eigs, all_norms, means = a["eigenvalues"], a["mode_norms"], a["mean_mode"]
     ranks, conds = a["rank"].tolist(), a["cond"].tolist()
     for t in range(eigs.shape[0]):
@@ -105,13 +115,36 @@ def print_summary(a: dict, settings, out: Path) -> None:
             f"  trial {t}: rank {ranks[t]}, condition number {conds[t]:.3g}, "
             f"mean mode {mean} (lambda = {eig[mean].real:.6f}{eig[mean].imag:+.6f}i)"
         )
-        for j in leading_modes(eig, norms, mean):
+        lead = leading_modes(eig, norms, mean, frames=frames)
+        lines.append(
+            f"    leading modes (|lambda|^(m-1) in [1/{PERSISTENCE_FACTOR:g}, "
+            f"{PERSISTENCE_FACTOR:g}] over m = {frames} snapshots, norm >= {NORM_SHARE:.0%} of the "
+            f"largest; at most 4): {len(lead)}"
+        )
+        for j in lead:
+            real = "" if is_pair(eig[j]) else " (real)"
+            if seconds:
+                rate = f"omega {abs(omega[j]):.6g} rad/s = {abs(hz[j]):.6g} Hz, growth "
+                rate += f"{growth[j]:+.3g} 1/s"
+            else:  # another unit, or a dimensionless time (the simulated pipe's tau): no Hz
+                per = "per unit time" if unit in DIMENSIONLESS else f"1/{unit}"
+                rate = f"omega {abs(omega[j]):.6g} rad {per}, growth {growth[j]:+.3g} {per}"
             lines.append(
-                f"    mode {j:>3}: |lambda| {abs(eig[j]):.6f}, omega {abs(omega[j]):.6g} rad/s "
-                f"= {abs(hz[j]):.6g} Hz, growth {growth[j]:+.3g} 1/s, norm {norms[j]:.4g}"
+                f"    mode {j:>3}{real}: |lambda| {abs(eig[j]):.6f}, {rate}, norm {norms[j]:.4g}"
             )
     lines.append(f"wrote {out}; plot it with: hosejax plot {out}")
     print("\n".join(lines))
+
+
+def _frames(a: dict) -> int | None:
+    """The number of snapshots m of the analysis (its source file's frames), for `leading_modes`."""
+    import h5py
+
+    try:
+        with h5py.File(a["source"], "r") as f:
+            return int(f["xyz"].shape[1])
+    except (OSError, KeyError):
+        return None
 
 
 def koopman_record(a: dict, settings, out: Path) -> dict:
@@ -121,6 +154,7 @@ def koopman_record(a: dict, settings, out: Path) -> dict:
     from hosejax.koopman.results import leading_modes
 
     trials = []
+    frames = _frames(a)
     for t in range(a["eigenvalues"].shape[0]):
         eig, norms = a["eigenvalues"][t], a["mode_norms"][t]
         mean = int(a["mean_mode"][t])
@@ -134,7 +168,7 @@ def koopman_record(a: dict, settings, out: Path) -> dict:
                 "growth_per_s": json_number(a["growth"][t][j]),
                 "norm": json_number(norms[j]),
             }
-            for j in leading_modes(eig, norms, mean)
+            for j in leading_modes(eig, norms, mean, frames=frames)
         ]
         trials.append(
             {

@@ -171,10 +171,11 @@ def _film(truth, args):
     return synth.write_experiment(Path(args.out), rendered, truth, overwrite=args.force)
 
 
-def _next_step(out: Path, dt: float, angle: float) -> str:
+def _next_step(out: Path, dt: float, angle: float, time_unit: str = "s") -> str:
+    unit = "" if time_unit == "s" else f" --time-unit {time_unit}"
     return (
         f"  next: hosejax track --left {out}/left --right {out}/right --rest-left {out}/rest_left.png "
-        f"--rest-right {out}/rest_right.png --dt {dt:g} --angle {angle:g} --out {out}/snapshots.h5"
+        f"--rest-right {out}/rest_right.png --dt {dt:g}{unit} --angle {angle:g} --out {out}/snapshots.h5"
     )
 
 
@@ -237,5 +238,5 @@ def _pipe(args) -> int:
         f"{truth['omega']:.6g} rad per time unit (linear flutter: {onset.omega:.6g}), amplitude "
         f"{truth['amplitude']:.3g} px, into {out}/"
     )
-    print(_next_step(out, dt, args.angle))
+    print(_next_step(out, dt, args.angle, time_unit="1"))  # the pipe's time is dimensionless
     return 0

@@ -44,8 +44,15 @@ def add_parser(sub) -> None:
         "--dt",
         type=number(0, exclusive=True),
         required=True,
-        metavar="SECONDS",
-        help="time between frames",
+        metavar="DT",
+        help="time between frames, in --time-unit (seconds by default)",
+    )
+    tr.add_argument(
+        "--time-unit",
+        default="s",
+        metavar="UNIT",
+        help="unit of --dt, recorded in the file: s (default), or 1 for a dimensionless time "
+        "(e.g. the simulated pipe's tau); Koopman frequencies are in Hz only for s",
     )
     tr.add_argument(
         "--angle",
@@ -144,6 +151,7 @@ def run(args) -> int:
         args.min_rows,
         refine=args.refine,
         smooth=args.smooth,
+        time_unit=args.time_unit,
     )
     write_snapshots(out, snaps, force=args.force)
     ntrial, nframe, npoint, _ = snaps.xyz.shape
@@ -151,6 +159,7 @@ def run(args) -> int:
     if args.json:
         record = {"kind": "snapshots", "path": str(out), "trials": ntrial, "frames": nframe}
         record.update(points=npoint, units=snaps.units, lost_point_frames=lost, dt=float(args.dt))
+        record.update(time_unit=snaps.time_unit)
         print(json.dumps(record))
         return 0
     print(

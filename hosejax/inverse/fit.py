@@ -64,6 +64,8 @@ class FitResult:
     uncertainty: dict | None
     correlation: list | None
     elapsed_s: float
+    #: entries of `loss_history` from the optimizer; the Levenberg-Marquardt polish's follow
+    optimizer_entries: int | None = None
 
 
 # ---- bounds ---------------------------------------------------------------------------------------
@@ -321,6 +323,7 @@ def run_fit(cfg: FitConfig, progress: bool = False, log=None) -> FitResult:
             + " where an event or an equilibrium could not be followed; kept the last good point"
         )
 
+    optimizer_entries = len(history)
     # Levenberg-Marquardt polish on r(u), accepting only steps that lower the loss
     if cfg.polish:
         LOGGER.debug("fit: polishing by Levenberg-Marquardt steps")
@@ -373,7 +376,7 @@ def run_fit(cfg: FitConfig, progress: bool = False, log=None) -> FitResult:
     status, message = _verdict(cfg, fitted, targets_out, data_out, bool(ok), history)
     return FitResult(
         status, message, fitted, history, len(history), targets_out, data_out, unc, corr,
-        time.perf_counter() - t0,
+        time.perf_counter() - t0, optimizer_entries,
     )  # fmt: skip
 
 

@@ -60,6 +60,7 @@ def write_fit(cfg: FitConfig, result: FitResult, out: Path) -> Path:
         "optimizer": dataclasses.asdict(cfg.optimizer),
         "polish": cfg.polish,
         "steps": result.steps,
+        "optimizer_entries": result.optimizer_entries,  # the polish's entries of loss_history follow
         "loss_history": result.loss_history,
         "elapsed_s": round(result.elapsed_s, 3),
         "hosejax_version": __version__,

@@ -89,6 +89,7 @@ def analyse(snapshot_path: Path, settings: DMDSettings) -> dict:
         "n_points": npoint,
         "dt": snaps["dt"],
         "units": snaps["units"],
+        "time_units": snaps.get("time_units", "s"),
         "warnings": warnings_by_trial(result, snaps["dt"], settings, labels),
         # (trial, point, 3): the mean shape (the kept points are finite in every frame: no NaN)
         "xyz_mean": mean,
@@ -232,6 +233,7 @@ def write_koopman(path: Path, a: dict, settings: DMDSettings, force: bool = Fals
         f.attrs["dt"] = a["dt"]
         f.attrs["nyquist_hz"] = 0.5 / a["dt"]
         f.attrs["units"] = a["units"]
+        f.attrs["time_units"] = a.get("time_units", "s")
         f.attrs["source"] = a["source"]
         f.attrs["warnings"] = "\n".join(w for ws in a["warnings"] for w in ws)
     return path

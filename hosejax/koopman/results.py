@@ -27,6 +27,10 @@ __all__ = [
     "warnings_for",
     "warnings_by_trial",
     "leading_modes",
+    "is_pair",
+    "persistent",
+    "PERSISTENCE_FACTOR",
+    "NORM_SHARE",
     "COMPANION_COND_LIMIT",
 ]
 
@@ -417,16 +421,72 @@ def _trial_warnings(
     return out
 
 
-def leading_modes(eig: np.ndarray, norms: np.ndarray, mean: int, k: int = 4) -> list[int]:
-    """The k leading modes by norm, skipping the mean mode and the second of each conjugate pair
-    (the command's summary and the figures mark the same ones)."""
-    order = [j for j in np.argsort(-np.nan_to_num(norms, nan=-np.inf)) if np.isfinite(eig[j])]
+#: `leading_modes`: a leading mode's amplitude $|b_j||\lambda_j|^k$ changes by at most this factor over
+#: the record, $k = 0..m-1$ (neither decays nor grows by more)
+PERSISTENCE_FACTOR = 2.0
+#: `leading_modes`: a leading mode's norm is at least this share of the largest mode other than the mean
+NORM_SHARE = 0.02
+
+
+def is_pair(lam) -> bool:
+    """Whether the eigenvalue `lam` of a real snapshot matrix stands for a conjugate pair (Im != 0)
+    rather than a real eigenvalue, which is a mode of its own."""
+    lam = complex(lam)
+    return abs(lam.imag) > 1e-10 * max(1.0, abs(lam))
+
+
+def persistent(eig, frames: int, factor: float = PERSISTENCE_FACTOR) -> np.ndarray:
+    r"""Where $|\lambda|^{m-1}$, the change of a mode's amplitude over a record of `frames` = m
+    snapshots, lies within [1/`factor`, `factor`] (NaN: False)."""
+    lam = np.abs(np.asarray(eig, np.complex128))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        change = np.abs(np.log(lam)) * max(int(frames) - 1, 1)
+    return np.isfinite(change) & (change <= np.log(factor))
+
+
+def leading_modes(
+    eig: np.ndarray,
+    norms: np.ndarray,
+    mean: int,
+    k: int = 4,
+    *,
+    frames: int | None = None,
+    persistence: float = PERSISTENCE_FACTOR,
+    share: float = NORM_SHARE,
+) -> list[int]:
+    r"""The leading dynamical modes: at most `k`, by descending norm, the ones that pass both tests
+    below (the command's summary and the figures mark the same ones). Fewer than `k`, or none, when
+    fewer pass.
+
+    A mode j (the mean mode `mean` and the second of each conjugate pair left out; a real eigenvalue is
+    a mode of its own) is leading when
+
+    1. it persists: its amplitude $|b_j||\lambda_j|^k$ changes by at most a factor `persistence`
+       (default 2) over the record of m = `frames` snapshots, $|\ln|\lambda_j||\,(m-1) \le \ln 2$,
+       i.e. $|\lambda_j|$ within $2^{\mp 1/(m-1)}$ of 1 (0.990-1.010 for the thesis's 69 frames).
+       Noise modes decay within the record (the synthetic experiment's, with norms up to 4% of the
+       rotation's, have $|\lambda| = 0.60-0.98$);
+    2. it is large: its norm is at least `share` (default 2%) of the largest norm of the modes other
+       than the mean. The noise modes that do persist are small (below 0.4% of the rotation in the
+       synthetic experiment; the flapping pipe's second harmonic, a real feature, is 4.8%).
+
+    `frames` defaults to the number of finite eigenvalues + 1 (what an untruncated DMD of m snapshots
+    keeps: m-1); give it for a truncated DMD (a smaller default is the more lenient test).
+    """
+    eig = np.asarray(eig, np.complex128)
+    norms = np.asarray(norms, np.float64)
+    finite = np.isfinite(eig) & np.isfinite(norms)
+    m = int(finite.sum()) + 1 if frames is None else int(frames)
+    others = finite & (np.arange(eig.size) != mean)
+    if not others.any():
+        return []
+    big = norms >= share * np.max(norms[others])
+    ok = others & big & persistent(eig, m, persistence)
+    order = sorted(np.flatnonzero(ok), key=lambda j: (-norms[j], j))
     chosen: list[int] = []
     for j in order:
-        if j == mean:
-            continue
         if any(abs(eig[j] - np.conj(eig[i])) < 1e-8 * max(1.0, abs(eig[i])) for i in chosen):
-            continue
+            continue  # the conjugate of a chosen mode: the same real motion
         chosen.append(int(j))
         if len(chosen) == k:
             break

@@ -39,78 +39,84 @@ ENTRIES: tuple[Entry, ...] = (
         "fig1_1.png",
         "Fig 1.1",
         _VI,
-        "The harmonic oscillator's trajectory: the variational integrator (1.23) keeps a constant "
-        "amplitude while the explicit Euler method's amplitude grows without bound.",
+        "The harmonic oscillator over 500 s and over its first five periods: the variational "
+        "integrator (1.23) keeps a constant amplitude while explicit Euler's grows to 10^48 m "
+        "(a symmetric-log axis holds both).",
     ),
     Entry(
         "fig1_2.png",
         "Fig 1.2",
         _VI,
-        "Total energy of the same runs: Euler's energy grows exponentially, the variational "
-        "integrator's oscillates with a small amplitude that never grows.",
+        "Total energy: Euler's grows by 1 + h²k/m = 1.25 a step (log axis); the variational "
+        "integrator's, on a linear axis, oscillates in a fixed band around a constant rolling "
+        "mean.",
     ),
     Entry(
         "fig1_3.png",
         "Fig 1.3",
         _VI,
-        "A particle constrained to the unit circle in an origin-centred potential: the Euler method "
-        "spirals away from the circle within a few dozen steps.",
+        "A particle on the unit circle in an origin-centred potential: explicit Euler (h = 0.1)"
+        " spirals off the circle to r = 3.4 m within 58 steps.",
     ),
     Entry(
         "fig1_4.png",
         "Fig 1.4",
         _VI,
-        "The same problem over 20,000 steps: RK4 drifts off the constraint while the variational "
-        "integrator stays on the unit circle.",
+        "After 20,000 steps at h = 0.5, RK4 has wandered into an annulus 0.6 ≤ r ≤ 1.46 m while"
+        " the variational integrator (1.72) stays on the unit circle to rounding.",
     ),
     Entry(
         "fig1_5.png",
         "Fig 1.5",
         _VI,
-        "Energy of the circle runs: RK4's energy drifts and its oscillation grows, the variational "
-        "integrator's stays bounded (symplecticity).",
+        "Energy of the circle runs: RK4's drifts (its rolling mean from 0.73 to 0.99 J) and its"
+        " oscillation grows; the variational integrator's is constant to rounding.",
     ),
     Entry(
         "fig1_6.png",
         "Fig 1.6",
         _VI,
-        "The off-centre potential: (a) the particle swings like a pendulum in the positive-x "
-        "half; (b) its energy oscillates but its rolling mean over 100 steps is constant.",
+        "The potential centred at (1, 0): (a) the particle swings like a pendulum within ±60° "
+        "in the positive-x half; (b) its energy oscillates, but the rolling mean over 100 steps"
+        " stays constant and does not drift.",
     ),
     Entry(
         "fig3_1.png",
         "Fig 3.1",
         _T3,
-        "Trajectories of the 3-point tube (3.38) from x = 0 for a range of initial velocities, "
-        "coloured by the equilibrium each one settles on.",
+        "Trajectories of (3.38) from x = 0 for initial velocities from 10 to -25, coloured by "
+        "the equilibrium each settles on: most reach the stable foci x = 8.0 or -2.3; the "
+        "fastest negative starts run into the singular point.",
     ),
     Entry(
         "fig3_2.png",
         "Fig 3.2",
         _T3,
-        "Real equilibria against the flow speed u0: one non-zero root turns into three at the "
-        "saddle-node fold u0 = 0.300895 (3.48), marked with its value.",
+        "Real equilibria against the flow speed u0: one non-zero root becomes three at the "
+        "saddle-node fold, marked at u0 = 0.300895 m/s as (3.48) predicts.",
     ),
     Entry(
         "fig3_3.png",
         "Fig 3.3",
         _T3,
-        "Equilibria and the real parts of their characteristic roots against u0: x = 0 loses "
-        "stability where another branch crosses it (a transcritical exchange).",
+        "Equilibria (a) and the real parts of their two characteristic roots (b) against u0: x "
+        "= 0 hands its stability to branch 1 at the transcritical crossing u0 = 0.12138 m/s, "
+        "and a stable and an unstable branch are born at the fold.",
     ),
     Entry(
         "fig3_4.png",
         "Fig 3.4",
         _T3,
-        "The same against the tube's linear mass α: the equilibria do not move and no root "
-        "crosses Re r = 0, since the cubic (3.45) does not depend on α.",
+        "The same against the tube's linear density α: no equilibrium moves and no root crosses"
+        " Re r = 0, since the cubic (3.45) does not depend on α.",
     ),
     Entry(
         "fig3_5.png",
         "Fig 3.5",
         _T3,
-        "The same against the stretch stiffness ξ: x = 0 is unstable at small ξ and becomes "
-        "stable as ξ grows, the opposite of Fig 3.3.",
+        "The same against the stretch stiffness ξ at u0 = 1 m/s: the fold at ξ = 11.10 N, and x"
+        " = 0 turning stable past the transcritical crossing at ξ = 65.87 N, the opposite of "
+        "Fig 3.3.",
     ),
     Entry(
         "fig3_6.png",
@@ -143,15 +149,15 @@ ENTRIES: tuple[Entry, ...] = (
         "fig3_8.png",
         "Fig 3.8",
         _T3,
-        "Real parts of the characteristic roots of the upper equilibrium over (u0, ξ) against the "
-        "plane Re r = 0, with the curve where it becomes stable.",
+        "Real parts of the characteristic roots of the upper equilibrium over (u0, ξ) against "
+        "the plane Re r = 0, with the curve where it becomes stable.",
     ),
     Entry(
         "fig3_9.png",
         "Fig 3.9",
         _T3,
-        "Re r of x = 0 and of the branch that crosses it: the two surfaces meet in a line inside "
-        "the plane Re r = 0, so a stable non-negative equilibrium always exists.",
+        "Re r of x = 0 and of the branch that crosses it: the two surfaces meet in a line "
+        "inside the plane Re r = 0, so a stable non-negative equilibrium always exists.",
     ),
     Entry(
         "surface4d_stable.png",
@@ -169,87 +175,96 @@ ENTRIES: tuple[Entry, ...] = (
         "mpoint_refinement.png",
         "beyond the thesis (§4, set up but not analysed)",
         _BEYOND,
-        "The m-point tube for n = 2 … 8 segments at fixed h and fixed length: where x = 0 loses "
-        "stability, the first Hopf point, and how many equilibria the search finds.",
+        "The m-point tube for n = 2 … 8 segments, at fixed h (solid) and fixed length (dashed):"
+        " x = 0 loses stability at u0 ≈ 0.121–0.123 m/s for every n; the first Hopf point, the "
+        "stable equilibria and the number of equilibria found against n.",
     ),
     Entry(
         "flutter_map.png",
         "beyond the thesis (Païdoussis's stability maps)",
         _BEYOND,
-        "Critical flow velocity u_cf of the articulated pipe against the mass ratio β, one curve per "
-        "gravity parameter γ.",
+        "Critical flow velocity of the 16-joint articulated pipe against the mass ratio β, one "
+        "curve per gravity parameter γ, as Païdoussis draws it: the S-shaped jumps where the "
+        "pipe loses and regains stability, and where no flutter occurs below the search limit.",
     ),
     Entry(
         "flutter_map_map.png",
         "beyond the thesis (Païdoussis's stability maps)",
         _BEYOND,
-        "The same critical flow velocity as a map over (β, γ).",
+        "The same critical flow velocity as a map over (β, γ), the cells without flutter up to "
+        "the search limit hatched.",
     ),
     Entry(
         "flutter_limit_cycle_limit_cycle.png",
         "beyond the thesis",
         _BEYOND,
-        "Nonlinear runs across the flutter boundary: below u_cf the motion decays, above it the "
-        "pipe settles on a limit cycle near the linear flutter frequency.",
+        "Past u_cf = 5.215 the 4-joint pipe settles on a limit cycle whose amplitude follows "
+        "the Hopf law a√(u − u_cf), at a frequency near the linear flutter frequency 12.60; "
+        "below u_cf the motion decays.",
     ),
     Entry(
         "fold_at_half_loss.png",
         "beyond the thesis (inverse problems)",
         _BEYOND,
-        "The fit that puts the saddle-node fold at u0 = 0.5: its loss against the optimizer's "
-        "steps.",
+        "The fit that puts the saddle-node fold at u0 = 0.5 m/s: the loss against the "
+        "iteration, the optimizer's steps then the Levenberg–Marquardt polish, the switch "
+        "marked.",
     ),
     Entry(
         "fit_equilibria_loss.png",
         "beyond the thesis (inverse problems)",
         _BEYOND,
-        "The fit of ξ to measured equilibria: its loss against the optimizer's steps.",
+        "The fit of ξ to measured equilibria: the loss (residuals in units of the measurement "
+        "error σ) against the iteration, with the switch to Levenberg–Marquardt marked.",
     ),
     Entry(
         "fit_equilibria_data.png",
         "beyond the thesis (inverse problems)",
         _BEYOND,
-        "The measured equilibria with the fitted model's, and the residuals in units of the "
-        "measurement error σ.",
+        "(a) The measured equilibria (±σ) on the fitted model's branch; (b) the residuals in "
+        "units of σ, with the ±1σ band.",
     ),
     Entry(
         "synthetic/koopman_eigenvalues.png",
         "Fig 5.9",
         _K,
-        "Koopman (DMD) eigenvalues of a synthetic stereo film of a tube rotating at a known rate, "
-        "against the unit circle; the leading modes marked.",
+        "Koopman (DMD) eigenvalues of a synthetic stereo film of a tube rotating at 0.5 rad/s, "
+        "against the unit circle: only the rotation passes the leading-mode test (it persists "
+        "over the record and is large); the large noise modes die out within frames.",
     ),
     Entry(
         "synthetic/koopman_modes.png",
         "Fig 5.10",
         _K,
-        "The leading Koopman modes of the synthetic film as tube shapes.",
+        "The leading Koopman mode of the synthetic film as a tube shape (the rotation's quarter"
+        " sine), beside the mean shape.",
     ),
     Entry(
         "synthetic/koopman_spectrum.png",
         "Fig 5.11",
         _K,
-        "Frequency and magnitude of the Koopman modes of the synthetic film: the rotation's "
-        "frequency stands out.",
+        "Mode norm against frequency for the synthetic film: the rotation at 0.0796 Hz stands "
+        "out above the 2% norm threshold, below the Nyquist frequency.",
     ),
     Entry(
         "flapping/koopman_eigenvalues.png",
         "beyond Fig 5.9",
         _K,
-        "Koopman eigenvalues of the flapping pipe past its flutter boundary, filmed, tracked and "
-        "analysed.",
+        "Koopman eigenvalues of the flapping pipe past its flutter boundary, filmed, tracked "
+        "and analysed: the flapping frequency and its second harmonic on the unit circle.",
     ),
     Entry(
         "flapping/koopman_modes.png",
         "beyond Fig 5.10",
         _K,
-        "The leading Koopman modes of the flapping pipe as shapes.",
+        "The flapping pipe's two leading modes as shapes: the flapping and its second harmonic.",
     ),
     Entry(
         "flapping/koopman_spectrum.png",
         "beyond Fig 5.11",
         _K,
-        "The flapping pipe's Koopman spectrum: its flutter frequency.",
+        "The flapping pipe's spectrum in its dimensionless time: ω = 12.48 per unit τ, the "
+        "simulated flapping frequency, and its harmonic at 24.94.",
     ),
 )
 

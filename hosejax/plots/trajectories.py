@@ -1,17 +1,39 @@
 """Trajectory ensembles (Fig 3.1): x(tau) for every initial condition, coloured by the equilibrium each
-settled on; diverged or singular trajectories dashed up to where they stopped, with a cross there.
+settled on; diverged or singular trajectories dashed up to where they stopped, with a cross there. The
+equilibria are thin horizontal lines (solid stable, dotted unstable) with their values written at the
+right edge. The legend, outside the panel, lists only what is drawn: one entry per group of
+trajectories (its first line carries the label) and per kind of equilibrium line.
 `trajectories` returns the `Figure` (drawn on `ax` if one is given)."""
 
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.lines import Line2D
 
 from hosejax import drawing as common
 from hosejax.spec import PlotSpec
 
 STOPPED_COLOR = common.OKABE_ITO["vermillion"]
-STATUS_LABELS = {1: "diverged", 2: "singular (A + 1 + βZx = 0)", 3: "step limit", 4: "failed"}
+STATUS_LABELS = {
+    1: "diverged",
+    2: r"singular ($A + 1 + \beta Z x = 0$)",
+    3: "step limit",
+    4: "failed",
+}
+
+
+def _runs(n: int) -> str:
+    return f"{n} run" if n == 1 else f"{n} runs"
+
+
+def _unit_note(result, name: str) -> str:
+    """ " (dimensionless)" for a variable declared in units of 1, else " [unit]"."""
+    unit = ""
+    if name in result.file:
+        unit = result.file[name].attrs.get("units", "")
+        unit = unit.decode() if isinstance(unit, bytes) else str(unit)
+    if unit in ("", "1"):
+        return " (dimensionless)"
+    return f" [{common.unit_text(unit)}]"
 
 
 def trajectories(result, spec=None, ax=None):
@@ -21,50 +43,78 @@ def trajectories(result, spec=None, ax=None):
     x, ylabel = common.trajectories(result)  # (*axes, ic, time)
     status = common.read(result, "traj_status")
     settled = common.read(result, "traj_settled_branch")
-    t_end = common.read(result, "traj_t_end")
     naxes = len(result.axes)
     # one panel: the first grid point (a sweep over parameters has one ensemble per point)
     index = (0,) * naxes
-    x, status, settled, t_end = x[index], status[index], settled[index], t_end[index]
+    x, status, settled = x[index], status[index], settled[index]
     x_eq = common.equilibria(result)[0][index] if "x_eq" in result.file else None
     stable = common.read(result, "stable")[index] if "stable" in result.file else None
 
-    fig, ax = common.new_figure(ax, figsize=(8, 5.2))
+    fig, ax = common.new_figure(ax, figsize=(9, 6.4))
+    labelled: set = set()
+
+    def once(key, text):
+        if key in labelled:
+            return None
+        labelled.add(key)
+        return text
+
     for i in range(x.shape[0]):
         if status[i] == 0:
-            c = common.color(int(settled[i])) if settled[i] >= 0 else "0.5"
-            ax.plot(t, x[i], color=c, lw=1.1)
+            b = int(settled[i])
+            if b >= 0:
+                value = ""
+                if b != 0 and x_eq is not None and np.isfinite(x_eq[b]):
+                    value = f" ($x_0 = {x_eq[b]:.4g}$)"
+                n = int(((settled == b) & (status == 0)).sum())
+                label = once(
+                    ("settled", b), f"settled on {common.branch_label(b)}{value}, {_runs(n)}"
+                )
+                ax.plot(t, x[i], color=common.color(b), lw=1.1, label=label)
+            else:
+                n = int(((settled < 0) & (status == 0)).sum())
+                label = once("unsettled", f"not settled by the end, {_runs(n)}")
+                ax.plot(t, x[i], color="0.5", lw=1.1, label=label)
         else:
+            code = int(status[i])
             ok = np.isfinite(x[i])
-            ax.plot(t[ok], x[i][ok], color=STOPPED_COLOR, lw=1.1, ls="--")
+            n = int((status == code).sum())
+            label = once(
+                ("stopped", code),
+                f"{STATUS_LABELS.get(code, str(code))}, {_runs(n)}, drawn until it stopped",
+            )
+            ax.plot(t[ok], x[i][ok], color=STOPPED_COLOR, lw=1.1, ls="--", label=label)
             if ok.any():
                 ax.plot(t[ok][-1], x[i][ok][-1], "x", color=STOPPED_COLOR, ms=7)
-    handles = []
-    for b in sorted({int(b) for b in settled if b >= 0}):
-        handles.append(
-            Line2D([], [], color=common.color(b), label=f"settled on {common.branch_label(b)}")
-        )
-    if ((settled < 0) & (status == 0)).any():
-        handles.append(Line2D([], [], color="0.5", label="not settled by t1"))
-    for code in sorted({int(s) for s in status if s != 0}):
-        n = int((status == code).sum())
-        handles.append(
-            Line2D(
-                [],
-                [],
-                color=STOPPED_COLOR,
-                ls="--",
-                marker="x",
-                label=f"{STATUS_LABELS.get(code, code)} ({n}), drawn until it stopped",
-            )
-        )
     if x_eq is not None:
         for b, xe in enumerate(x_eq):
-            if np.isfinite(xe):
-                style = "-" if stable is not None and stable[b] == 1 else ":"
-                ax.axhline(xe, color=common.color(b), lw=0.8, ls=style, alpha=0.7)
-    ax.set_xlabel(r"time $\tau = t/T$")
-    ax.set_ylabel(ylabel)
+            if not np.isfinite(xe):
+                continue
+            is_stable = stable is not None and stable[b] == 1
+            kind = "stable" if is_stable else ("unstable" if stable is not None else "")
+            label = once(("eq", kind), f"{kind} equilibrium".strip() if kind else "equilibrium")
+            ax.axhline(
+                xe,
+                color=common.color(b),
+                lw=0.9,
+                ls="-" if is_stable or stable is None else ":",
+                alpha=0.8,
+                label=label,
+            )
+            ax.annotate(
+                f"{xe:.4g}",
+                xy=(1.0, xe),
+                xycoords=("axes fraction", "data"),
+                xytext=(3, 0),
+                textcoords="offset points",
+                fontsize=7,
+                color=common.color(b),
+                va="center",
+                ha="left",
+                annotation_clip=True,
+            )
+    ax.set_xlabel(r"time $\tau = t/T$" + _unit_note(result, "time"))
+    ax.set_ylabel(ylabel + _unit_note(result, "traj_x"))
     # frame the trajectories that completed and the equilibria; stopped ones run off the frame
     ok_values = x[status == 0]
     framed = ok_values[np.isfinite(ok_values)]
@@ -75,11 +125,22 @@ def trajectories(result, spec=None, ax=None):
         pad = 0.08 * (hi - lo + 1e-9)
         ax.set_ylim(lo - pad, hi + pad)
     ax.grid(alpha=0.3)
-    ax.legend(handles=handles, fontsize=8, loc="best")
-    where = ", ".join(f"{a}={result.axis(a)[0]:g}" for a in result.axes)
+    handles = [h for h in ax.lines if h.get_label() and not h.get_label().startswith("_")]
+    if handles:
+        ax.legend(
+            handles=handles,
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.13),
+            ncol=2,
+            fontsize=8,
+            frameon=False,
+        )
+    where = ", ".join(
+        f"${common.SYMBOLS.get(a, a).strip('$')} = {result.axis(a)[0]:g}$" for a in result.axes
+    )
     ax.set_title(
-        f"{common.title(result, spec, 'trajectories')}\n{common.fixed_text(result)}"
-        + (f", {where}" if where else ""),
+        f"{common.title(result, spec, 'trajectories')}\n{common.params_text(result)}"
+        + (f"; first grid point: {where}" if where else ""),
         fontsize=9,
     )
     return common.finish(fig, own)

@@ -83,6 +83,13 @@ class Result:
             k[len("param_") :]: float(v) for k, v in self.attrs.items() if k.startswith("param_")
         }
 
+    def parameter_unit(self, name: str) -> str:
+        """The declared unit of parameter `name` of the result's model ("" if none)."""
+        from hosejax.models import MODELS
+
+        table = getattr(MODELS.get(str(self.attrs.get("model", ""))), "parameters", {}) or {}
+        return getattr(table.get(name), "unit", "") or ""
+
 
 def open_result(path: str | Path) -> Result:
     path = Path(path)

@@ -162,7 +162,7 @@ class _Pipe(Model):
         """The pipe's figures, `{name: Figure}`; `outdir` is unused (the caller saves)."""
         from hosejax.models.pipes import plots
 
-        return plots.figures(result)
+        return plots.figures(result, spec)
 
     def critical_flows(self, values, options):
         from hosejax.models.pipes import report

@@ -48,13 +48,23 @@ def variables(cfg: SweepConfig):
     f8, i1 = np.dtype("f8"), np.dtype("i1")
     out = [
         Variable(
-            "vi_x", ("scheme", "step"), f8, "position x", comment="position x at the kept steps"
+            "vi_x",
+            ("scheme", "step"),
+            f8,
+            "position x",
+            "m",
+            comment="position x at the kept steps",
         )
     ]
     if cfg.model == "circle":
         out.append(
             Variable(
-                "vi_y", ("scheme", "step"), f8, "position y", comment="position y at the kept steps"
+                "vi_y",
+                ("scheme", "step"),
+                f8,
+                "position y",
+                "m",
+                comment="position y at the kept steps",
             )
         )
     out.append(
@@ -63,6 +73,7 @@ def variables(cfg: SweepConfig):
             ("scheme", "step"),
             f8,
             "velocity dx/dt",
+            "m/s",
             comment="velocity dx/dt (one-step schemes: the state; two-step: forward difference)",
         )
     )
@@ -73,6 +84,7 @@ def variables(cfg: SweepConfig):
                 ("scheme", "step"),
                 f8,
                 "velocity dy/dt",
+                "m/s",
                 comment="velocity dy/dt (as vi_vx)",
             )
         )
@@ -82,12 +94,18 @@ def variables(cfg: SweepConfig):
                 ("scheme", "step"),
                 f8,
                 "constraint residual",
+                "m^2",
                 comment="x^2 + y^2 - 1 (1.47)",
             )
         )
     out.append(
         Variable(
-            "vi_energy", ("scheme", "step"), f8, "total energy", comment="total energy m|v|^2/2 + U"
+            "vi_energy",
+            ("scheme", "step"),
+            f8,
+            "total energy",
+            "J",
+            comment="total energy m|v|^2/2 + U",
         )
     )
     out.append(

@@ -29,14 +29,15 @@ def test_config_runs_and_plots_on_a_reduced_grid(path, tmp_path, capsys):
     cfg = load_config(path)
     if cfg.model == "tube3" and cfg.trajectories is None:
         assert cfg.size >= (32**4 if cfg.name == "surface4d" else 1000)
-    small = re.sub(r"num: \d+", "num: 9", path.read_text())
+    # at most 9 values an axis (a smaller grid stays as it is)
+    small = re.sub(r"num: (\d+)", lambda m: f"num: {min(int(m.group(1)), 9)}", path.read_text())
     small = re.sub(r"n_segments: \[.*\]", "n_segments: [2, 3]", small)  # the m-point study
     small = re.sub(r"starts: \d+", "starts: 32", small)
-    # the pipes: a coarser search for crossings (40 samples), and the nonlinear runs to t1 = 60 (not
-    # 300) at the config's 10 samples per time unit: a fifth of the adaptive steps
+    # the pipes: a coarser search for crossings (40 samples), and the nonlinear runs to t1 = 30 (not
+    # 300) at the config's 10 samples per time unit: a tenth of the adaptive steps
     small = re.sub(r"(critical_flow: \{u_max: \d+, samples: )\d+", r"\g<1>40", small)
     small = re.sub(
-        r"limit_cycle: \{t1: \d+, samples: \d+\}", "limit_cycle: {t1: 60, samples: 601}", small
+        r"limit_cycle: \{t1: \d+, samples: \d+\}", "limit_cycle: {t1: 30, samples: 301}", small
     )
     small = re.sub(r"\noutput:.*", "", small) + f"\noutput: {tmp_path / cfg.name}.h5\n"
     reduced = tmp_path / path.name

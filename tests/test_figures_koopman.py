@@ -304,3 +304,21 @@ def test_a_time_unit_of_more_than_one_word_is_refused():
 
     with pytest.raises(CameraError, match="--time-unit must be one word"):
         track([], 1.0, time_unit="per second")
+
+
+def test_the_record_length_and_the_time_unit_are_in_the_files_and_the_json(synthetic):
+    """koopman.h5 records m (the leading-mode test does not depend on finding the snapshot file
+    again) and the JSON summary names its time unit; for a dimensionless one its keys carry no s/Hz."""
+    from hosejax.cli.koopman import koopman_record
+
+    with h5py.File(synthetic.path) as f:
+        assert int(f.attrs["frames"]) == FRAMES and f.attrs["time_units"] == "s"
+        assert "nyquist_hz" in f.attrs
+    seconds = koopman_record(synthetic.a, synthetic.settings, synthetic.path)
+    assert seconds["time_unit"] == "s"
+    assert set(seconds["trials"][0]["leading_modes"][0]) >= {"omega_rad_s", "frequency_hz"}
+    tau = koopman_record({**synthetic.a, "time_units": "1"}, synthetic.settings, synthetic.path)
+    (mode,) = tau["trials"][0]["leading_modes"]
+    assert tau["time_unit"] == "1" and {"omega", "frequency", "growth"} <= set(mode)
+    assert not any(k.endswith(("_hz", "_s")) for k in mode)
+    assert mode["omega"] == seconds["trials"][0]["leading_modes"][0]["omega_rad_s"]

@@ -224,7 +224,8 @@ def test_flutter_curves_are_the_results_u_cf(flutter):
 
 
 def test_flutter_map_hatches_the_cells_without_flutter(flutter):
-    from matplotlib.patches import Rectangle
+    from matplotlib.collections import PolyCollection
+    from matplotlib.path import Path as MplPath
 
     from hosejax.models.pipes import plots
 
@@ -237,14 +238,13 @@ def test_flutter_map_hatches_the_cells_without_flutter(flutter):
         and ax.get_ylabel() == r"gravity parameter $\gamma$"
     )
     assert fig.axes[1].get_ylabel() == r"critical flow velocity $u_{\mathrm{cf}}$"  # the colour bar
-    hatched = [p for p in ax.patches if isinstance(p, Rectangle) and p.get_hatch()]
-    centres = sorted(
-        (round(p.get_x() + p.get_width() / 2, 9), round(p.get_y() + p.get_height() / 2, 9))
-        for p in hatched
-    )
+    (hatched,) = [c for c in ax.collections if isinstance(c, PolyCollection) and c.get_hatch()]
+    paths = [MplPath(np.asarray(p.vertices)) for p in hatched.get_paths()]
     beta, gamma = [0.1, 0.3, 0.5, 0.7, 0.9], [0.0, 10.0, 20.0, 30.0]
-    want = sorted((beta[i], gamma[j]) for i, j in zip(*np.nonzero(np.isnan(ucf)), strict=True))
-    assert centres == want
+    covered = np.array(
+        [[any(p.contains_point((b, g)) for p in paths) for g in gamma] for b in beta]
+    )
+    np.testing.assert_array_equal(covered, np.isnan(ucf))  # exactly the cells without flutter
     assert [t.get_text() for t in ax.get_legend().get_texts()][0] == r"no flutter for $u \leq 8$"
 
 
@@ -375,6 +375,14 @@ def test_fit_loss_marks_the_levenberg_marquardt_switch(fit_record):
     stopped = {**older, "loss_history": [1.0, 0.1, 1e-31, 1e-33]}
     assert fit.lm_start(stopped) == 3
     assert fit.lm_start({**record, "polish": False}) is None
+    # a fit without the polish: every step is the optimizer's, and no switch is drawn or asked for
+    plain = {**record, "polish": False, "loss_history": history[:21], "optimizer_entries": 21}
+    fig = fit.loss(plain)
+    (ax,) = fig.axes
+    assert [t.get_text() for t in ax.get_legend().get_texts()][0] == "adam (optax) steps"
+    assert not [ln for ln in ax.get_lines() if ln.get_gid() == "lm_switch"]
+    assert not any("Levenberg" in t.get_text() for t in ax.texts)
+    plt.close(fig)
 
 
 def test_fit_data_residuals_are_in_sigma(fit_record):

@@ -244,3 +244,37 @@ def test_slices_titles_units_and_integer_count_ticks(slices_result):
         cbar = next(ax._colorbar for ax in fig.axes if hasattr(ax, "_colorbar"))
         np.testing.assert_array_equal(cbar.get_ticks(), present)
         assert all(float(t).is_integer() for t in cbar.get_ticks())
+
+
+def test_a_surface_with_one_value_on_an_axis_draws(tmp_path):
+    """A 2-axis sweep with one value of xi: the surfaces have no cell, so no Re r = 0 curve, and
+    nothing fails (contour_lines needs a 2 x 2 grid)."""
+    import hosejax.plots
+    from hosejax.sweep.results import open_result
+
+    grid = "grid:\n  u0: {start: 0.01, stop: 1.0, num: 20}\n  xi: {values: [1.0]}\n"
+    path = _run(tmp_path, "thin", f"model: tube3\n{grid}compute: [equilibria, stability]")
+    assert surfaces.contour_lines(np.zeros((20, 1)), np.zeros((20, 1)), np.ones((20, 1))) == []
+    with open_result(path) as result:
+        figs = hosejax.plots.result_figures(result)
+    assert list(figs) == ["thin"]
+    for fig in figs.values():
+        plt.close(fig)
+
+
+def test_a_figure_that_fails_leaves_no_figure_open(tmp_path, monkeypatch):
+    import hosejax.plots
+    from hosejax.sweep.results import open_result
+
+    grid = "grid:\n  u0: {start: 0.01, stop: 1.0, num: 6}\n  xi: {start: 1, stop: 5, num: 5}\n"
+    path = _run(tmp_path, "fails", f"model: tube3\n{grid}compute: [equilibria, stability]")
+
+    def half_drawn(result, spec):
+        plt.figure()
+        raise RuntimeError("drawing failed")
+
+    monkeypatch.setattr(surfaces, "stability_surface", half_drawn)
+    before = set(plt.get_fignums())
+    with open_result(path) as result, pytest.raises(RuntimeError, match="drawing failed"):
+        hosejax.plots.result_figures(result)
+    assert set(plt.get_fignums()) == before

@@ -137,9 +137,12 @@ def print_summary(a: dict, settings, out: Path) -> None:
 
 
 def _frames(a: dict) -> int | None:
-    """The number of snapshots m of the analysis (its source file's frames), for `leading_modes`."""
+    """The number of snapshots m of the analysis, for `leading_modes` (its source file's frames for
+    an analysis made before it was recorded)."""
     import h5py
 
+    if a.get("frames") is not None:
+        return int(a["frames"])
     try:
         with h5py.File(a["source"], "r") as f:
             return int(f["xyz"].shape[1])
@@ -149,12 +152,18 @@ def _frames(a: dict) -> int | None:
 
 def koopman_record(a: dict, settings, out: Path) -> dict:
     """The summary as JSON values: per trial its rank, condition number, mean mode and leading modes
-    (eigenvalue, |lambda|, omega in rad/s, frequency in Hz, growth rate in 1/s, mode norm)."""
+    (eigenvalue, |lambda|, omega in rad/s, frequency in Hz, growth rate in 1/s, mode norm; for a time
+    in another unit or dimensionless, `time_unit` says which and the keys are `omega`, `frequency`
+    and `growth`, per unit time)."""
     from hosejax.cli.common import json_number
     from hosejax.koopman.results import leading_modes
 
     trials = []
     frames = _frames(a)
+    unit = str(a.get("time_units", "s"))
+    keys = ("omega_rad_s", "frequency_hz", "growth_per_s") if unit == "s" else (
+        "omega", "frequency", "growth"
+    )  # fmt: skip
     for t in range(a["eigenvalues"].shape[0]):
         eig, norms = a["eigenvalues"][t], a["mode_norms"][t]
         mean = int(a["mean_mode"][t])
@@ -163,9 +172,9 @@ def koopman_record(a: dict, settings, out: Path) -> dict:
                 "mode": int(j),
                 "eigenvalue": [json_number(eig[j].real), json_number(eig[j].imag)],
                 "abs": json_number(abs(eig[j])),
-                "omega_rad_s": json_number(abs(a["omega"][t][j])),
-                "frequency_hz": json_number(abs(a["hz"][t][j])),
-                "growth_per_s": json_number(a["growth"][t][j]),
+                keys[0]: json_number(abs(a["omega"][t][j])),
+                keys[1]: json_number(abs(a["hz"][t][j])),
+                keys[2]: json_number(a["growth"][t][j]),
                 "norm": json_number(norms[j]),
             }
             for j in leading_modes(eig, norms, mean, frames=frames)
@@ -184,6 +193,7 @@ def koopman_record(a: dict, settings, out: Path) -> dict:
         "method": settings.method,
         "source": str(a["source"]),
         "dt": float(a["dt"]),
+        "time_unit": unit,
         "path": str(out),
         "trials": trials,
     }

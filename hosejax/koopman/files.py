@@ -90,6 +90,7 @@ def analyse(snapshot_path: Path, settings: DMDSettings) -> dict:
         "dt": snaps["dt"],
         "units": snaps["units"],
         "time_units": snaps.get("time_units", "s"),
+        "frames": int(nframe),  # m, the snapshots of each trial (the leading-mode test uses it)
         "warnings": warnings_by_trial(result, snaps["dt"], settings, labels),
         # (trial, point, 3): the mean shape (the kept points are finite in every frame: no NaN)
         "xyz_mean": mean,
@@ -231,7 +232,12 @@ def write_koopman(path: Path, a: dict, settings: DMDSettings, force: bool = Fals
         f.attrs["method"] = settings.method
         f.attrs["truncation"] = _truncation_text(settings)
         f.attrs["dt"] = a["dt"]
-        f.attrs["nyquist_hz"] = 0.5 / a["dt"]
+        if a.get("time_units", "s") == "s":
+            f.attrs["nyquist_hz"] = 0.5 / a["dt"]
+        else:  # no Hz for another time unit or a dimensionless time: pi/dt per unit time
+            f.attrs["nyquist_omega"] = np.pi / a["dt"]
+        if "frames" in a:
+            f.attrs["frames"] = int(a["frames"])
         f.attrs["units"] = a["units"]
         f.attrs["time_units"] = a.get("time_units", "s")
         f.attrs["source"] = a["source"]

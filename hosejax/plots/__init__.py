@@ -121,6 +121,7 @@ def result_figures(result: Result, spec=None) -> dict:
     kind = spec.kind
     name = str(result.attrs.get("name", result.path.stem))
     drawn: dict = {}
+    open_before = set(plt.get_fignums())
     model = MODELS.get(str(result.attrs.get("model", "")))
     own = model.plot(result, spec, None) if model is not None else None
     if own is not None:
@@ -155,8 +156,10 @@ def result_figures(result: Result, spec=None) -> dict:
                 drawn[f"{name}_{tag}"] = fig
         if naxes == 2 and "folds" in result.compute:
             drawn[f"{name}_folds"] = surfaces.fold_map(result, spec)
-    except BaseException:  # no half-drawn figures left open
+    except BaseException:  # no half-drawn figures left open (the one being drawn included)
         for fig in drawn.values():
             plt.close(fig)
+        for number in set(plt.get_fignums()) - open_before:
+            plt.close(number)
         raise
     return drawn

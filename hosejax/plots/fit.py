@@ -64,6 +64,7 @@ def loss(record: dict, ax=None):
     fig, ax = common.new_figure(ax, figsize=(7.2, 4.4))
     steps = np.arange(len(history))
     n_opt = lm_start(record)
+    polished = bool(record.get("polish", True))  # without the polish every step is the optimizer's
     split = len(history) if n_opt is None else n_opt
     opt_name = (record.get("optimizer") or {}).get("name", "optimizer")
     good = np.isfinite(history) & (history > 0)
@@ -74,7 +75,9 @@ def loss(record: dict, ax=None):
         "-",
         lw=1.6,
         color=OPTIMIZER_COLOR,
-        label=f"{opt_name} (optax) steps" if n_opt is not None else "optimizer and polish steps",
+        label=f"{opt_name} (optax) steps"
+        if n_opt is not None or not polished
+        else "optimizer and polish steps",
     )
     if n_opt is not None and n_opt < len(history):
         # the polish, joined to the optimizer's last point
@@ -103,7 +106,7 @@ def loss(record: dict, ax=None):
             fontsize=8,
             color="0.2",
         )
-    else:
+    elif polished:
         ax.text(
             0.98,
             0.97,

@@ -432,18 +432,21 @@ def spectrum(hz, norms, lead, mean, dt, units, ax=None, *, time_unit="s", eig=No
         top.set_xlabel(r"$\omega = 2\pi f = |\arg\lambda|\,/\,\Delta t$ [rad/s] (5.26)")
     else:
         nyquist = np.pi / dt
+        step = r"\Delta\tau" if time_unit == "1" else r"\Delta t"
         per = r"per unit $\tau$" if time_unit == "1" else f"rad/{common.unit_text(time_unit)}"
         ax.axvline(
             nyquist,
             color=common.OKABE_ITO["orange"],
             ls=":",
-            label=rf"Nyquist $\pi/\Delta\tau$ = {nyquist:.4g}",
+            label=rf"Nyquist $\pi/{step}$ = {nyquist:.4g} {per}",
         )
-        ax.set_xlabel(rf"$\omega = |\arg\lambda|\,/\,\Delta\tau$ ({per}) (5.26)")
+        ax.set_xlabel(rf"$\omega = |\arg\lambda|\,/\,{step}$ ({per}) (5.26)")
         top = ax.secondary_xaxis(
             "top", functions=(lambda w: w / (2 * np.pi), lambda f: 2 * np.pi * f)
         )
-        cycles = r"cycles per unit $\tau$" if time_unit == "1" else per
+        cycles = (
+            r"cycles per unit $\tau$" if time_unit == "1" else f"1/{common.unit_text(time_unit)}"
+        )
         top.set_xlabel(rf"$f = \omega/2\pi$ ({cycles})")
     ax.set_ylabel(common.with_unit(r"mode norm $|b_j|$", units))
     ax.set_yscale("log")

@@ -294,7 +294,7 @@ def contour_lines(X, Y, Z, level: float = 0.0) -> list[np.ndarray]:
     import contourpy
 
     Zm = np.ma.masked_invalid(np.asarray(Z, float))
-    if Zm.count() < 4:
+    if Zm.ndim != 2 or min(Zm.shape) < 2 or Zm.count() < 4:  # no cell to cross
         return []
     gen = contourpy.contour_generator(
         np.asarray(X, float), np.asarray(Y, float), Zm, line_type=contourpy.LineType.Separate

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.patches import Rectangle
+from matplotlib.collections import PolyCollection
 
 from hosejax import drawing as common
 from hosejax.drawing import PlotError
@@ -265,6 +265,17 @@ def limit_cycles(result, spec=None):
     return common.finish(fig)
 
 
+def _runs(mask: np.ndarray, xe: np.ndarray, ye: np.ndarray) -> list:
+    """The cells where `mask` (first axis x, second y) is true, as rectangles (4 corners), one per run
+    of consecutive cells along x in each column: O(number of runs) artists' vertices, not O(cells)."""
+    out = []
+    for j in range(mask.shape[1]):
+        step = np.diff(np.concatenate([[0], mask[:, j].astype(np.int8), [0]]))
+        for a, b in zip(np.flatnonzero(step == 1), np.flatnonzero(step == -1), strict=True):
+            out.append([(xe[a], ye[j]), (xe[b], ye[j]), (xe[b], ye[j + 1]), (xe[a], ye[j + 1])])
+    return out
+
+
 def _edges(v: np.ndarray) -> np.ndarray:
     """Cell edges around the centres `v` (half-way between neighbours)."""
     v = np.asarray(v, float)
@@ -290,20 +301,17 @@ def stability_map(result, ax=None, spec=None):
     xe, ye = _edges(x), _edges(y)
     none = ~np.isfinite(u_cf)
     label = f"no flutter for $u \\leq {u_max:g}$" if np.isfinite(u_max) else "no flutter found"
-    for i, j in zip(*np.nonzero(none), strict=True):
-        ax.add_patch(
-            Rectangle(
-                (xe[i], ye[j]),
-                xe[i + 1] - xe[i],
-                ye[j + 1] - ye[j],
+    if none.any():  # one hatched collection: a rectangle per run of cells along the first axis
+        ax.add_collection(
+            PolyCollection(
+                _runs(none, xe, ye),
                 facecolor="white",
                 edgecolor="0.55",
                 hatch="///",
-                lw=0,
+                linewidths=0,
                 label=label,
             )
         )
-        label = None
     div = (kind == 2) & np.isfinite(u_cf)
     if div.any():
         X, Y = np.meshgrid(x, y, indexing="ij")

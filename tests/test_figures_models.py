@@ -389,6 +389,10 @@ def test_fit_data_residuals_are_in_sigma(fit_record):
     import hosejax.plots
 
     record = yaml.safe_load(fit_record.read_text())
+    assert record["data"]["sigma"] is True  # the data had a sigma column: the record says so
+    from hosejax.plots import fit
+
+    assert fit._has_sigma({**record, "data": {**record["data"], "file": "/moved/away.csv"}})
     fig = hosejax.plots.figures(fit_record)["fit_out_data"]
     assert_clean(fig)
     model, resid = (ax for ax in fig.axes if ax.get_xlabel())

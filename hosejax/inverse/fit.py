@@ -368,6 +368,7 @@ def run_fit(cfg: FitConfig, progress: bool = False, log=None) -> FitResult:
             "rows": int(len(xs)),
             "columns": list(cfg.data.columns),
             "rms_residual": float(np.sqrt(np.mean(r**2))),
+            "sigma": cfg.data.sigma is not None,  # residuals in units of the measurement error
             "branch": [int(b) for b in branches],
             "still_nearest": bool(still.all()),
             "fitted_positions": xs.tolist(),

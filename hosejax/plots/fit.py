@@ -147,7 +147,10 @@ def loss(record: dict, ax=None):
 
 
 def _has_sigma(record: dict) -> bool:
-    """Whether the data file of a data fit has a `sigma` column (read from its header)."""
+    """Whether a data fit's residuals are in units of a measurement error (the record says so; an
+    older record: whether its data file has a `sigma` column, read from its header)."""
+    if isinstance(record.get("data"), dict) and "sigma" in record["data"]:
+        return bool(record["data"]["sigma"])
     try:
         header, _ = _measured(record, Path(record.get("_source", ".")))
     except (OSError, KeyError, ValueError, IndexError):

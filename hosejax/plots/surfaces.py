@@ -223,13 +223,19 @@ def equilibrium_surface(result, spec=None, ax=None):
         eig = common.read(result, "eig_re")
         v0, v1 = result.axis(a0), result.axis(a1)
         cell = np.array([np.ptp(v0) / max(len(v0) - 1, 1), np.ptp(v1) / max(len(v1) - 1, 1)])
-        drawn, owners, lines_of = [], [], {}
+        drawn, owners, lines_of, boxes = [], [], {}, []
         for b in sorted(branches):
             for c in contour_lines(X, Y, eig[..., b, 0]):
-                if any(_near(c, d, cell) for d in drawn):
+                lo, hi = c.min(axis=0) - 1.5 * cell, c.max(axis=0) + 1.5 * cell
+                # only another branch's line can be the same exchange; lines far apart are not near
+                if any(
+                    ob != b and np.all(olo <= hi) and np.all(lo <= ohi) and _near(c, d, cell)
+                    for d, (ob, olo, ohi) in zip(drawn, boxes, strict=True)
+                ):
                     owners.append(b)
                     continue
                 drawn.append(c)
+                boxes.append((b, lo, hi))
                 owners.append(b)
                 lines_of.setdefault(b, []).append(c)
         if drawn:

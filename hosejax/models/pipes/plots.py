@@ -219,7 +219,8 @@ def limit_cycles(result, spec=None):
     a2.set_xlabel(_label(axes[0], result))
     a2.set_ylabel(r"frequency $\omega$")
     u_cf = w_cf = float("nan")
-    if "critical_flow" in result.compute:
+    # u_cf is a position on the x axis only when the runs are swept along u
+    if "critical_flow" in result.compute and axes[0] == "u":
         u_cf = float(np.asarray(result.file["u_cf"][...])[index][0])
         w_cf = float(np.asarray(result.file["u_cf_omega"][...])[index][0])
     if np.isfinite(u_cf):
@@ -234,7 +235,7 @@ def limit_cycles(result, spec=None):
         a2.plot([u_cf], [w_cf], "*", color="black", ms=11,
                 label=f"linear flutter $\\omega = {w_cf:.4f}$ at {UCF}")  # fmt: skip
         above = settled & (x > u_cf)
-        if above.sum() >= 1 and axes[0] == "u":  # the Hopf law amp ≈ a √(u − u_cf), fitted
+        if above.sum() >= 1:  # the Hopf law amp ≈ a √(u − u_cf), fitted
             s = np.sqrt(x[above] - u_cf)
             a = float(s @ amp[above] / (s @ s))
             grid = np.linspace(u_cf, x.max(), 200)

@@ -122,54 +122,59 @@ ENTRIES: tuple[Entry, ...] = (
         "fig3_6.png",
         "Fig 3.6",
         _T3,
-        "Equilibrium surfaces over (u0, ξ) with the saddle-node curve where two branches meet: "
-        "a larger ξ needs a larger u0 for the fold.",
+        "Equilibrium surfaces over (u0, ξ): x = 0 and branch 1 exist everywhere, branches 2 and"
+        " 3 are born together on the saddle-node curve (drawn where they meet), and a larger ξ "
+        "needs a larger u0 for the fold; the dashed line is where branches 0 and 1 exchange "
+        "stability.",
     ),
     Entry(
         "fig3_6_folds.png",
         "beyond Fig 3.6",
         _T3,
-        "The number of real equilibria over (u0, ξ) with the exact saddle-node curves "
-        "(discriminant of (3.45) = 0).",
+        "The number of real roots of the cubic (3.45) over (u0, ξ), with the saddle-node curve "
+        "separating the one-root and three-root regions.",
     ),
     Entry(
         "fig3_7.png",
         "Fig 3.7",
         _T3,
-        "Equilibrium surfaces over (u0, ρ): the mirror of Fig 3.6, a denser fluid folds at a "
-        "smaller u0.",
+        "The same over (u0, ρ): the mirror of Fig 3.6, a denser fluid folds at a smaller u0, "
+        "with branches 2 and 3 meeting at x = -4.49 along the fold.",
     ),
     Entry(
         "fig3_7_folds.png",
         "beyond Fig 3.7",
         _T3,
-        "The number of real equilibria over (u0, ρ) with the saddle-node curves.",
+        "The number of real roots of the cubic (3.45) over (u0, ρ), with the saddle-node curve.",
     ),
     Entry(
         "fig3_8.png",
         "Fig 3.8",
         _T3,
-        "Real parts of the characteristic roots of the upper equilibrium over (u0, ξ) against "
-        "the plane Re r = 0, with the curve where it becomes stable.",
+        "Re r of the upper equilibrium (branch 1) over (u0, ξ) against the plane Re r = 0: the "
+        "black curve where its larger root crosses the plane (also projected on the floor) is "
+        "where the branch becomes stable, at a larger u0 for a larger ξ.",
     ),
     Entry(
         "fig3_9.png",
         "Fig 3.9",
         _T3,
-        "Re r of x = 0 and of the branch that crosses it: the two surfaces meet in a line "
-        "inside the plane Re r = 0, so a stable non-negative equilibrium always exists.",
+        "Re r of x = 0 and of branch 1: the surfaces meet in a line inside the plane Re r = 0, "
+        "exactly where branch 1 crosses x = 0, so a stable non-negative equilibrium always "
+        "exists.",
     ),
     Entry(
         "surface4d_stable.png",
         "beyond Figs 3.6–3.9",
         _T3,
-        "The number of stable equilibria over (u0, ξ) in slices of (ρ, F1): 32⁴ points at once.",
+        "The number of stable equilibria over (u0, ξ) in a 3 × 3 grid of (ρ, F1) slices of a "
+        "32⁴-point sweep.",
     ),
     Entry(
         "surface4d_largest_stable.png",
         "beyond Figs 3.6–3.9",
         _T3,
-        "The largest stable equilibrium over (u0, ξ) in slices of (ρ, F1).",
+        "The largest stable equilibrium over (u0, ξ) in the same (ρ, F1) slices.",
     ),
     Entry(
         "mpoint_refinement.png",

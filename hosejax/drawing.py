@@ -113,8 +113,9 @@ def unit_of(result, name: str) -> str:
     if result is None:
         return ""
     if name in result.file:
-        unit = result.file[name].attrs.get("units", "")
-        return unit.decode() if isinstance(unit, bytes) else str(unit)
+        from hosejax.h5files import attr_text
+
+        return attr_text(result.file[name].attrs.get("units", ""))
     lookup = getattr(result, "parameter_unit", None)
     return lookup(name) if callable(lookup) else ""
 
@@ -334,3 +335,9 @@ def count_scale(q, colors) -> tuple:
         [[present[0] - 0.5], (present[1:] + present[:-1]) / 2.0, [present[-1] + 0.5]]
     )
     return cmap, BoundaryNorm(edges, len(present)), present
+
+
+def true_runs(mask) -> list[tuple[int, int]]:
+    """The runs [start, stop] (inclusive) of True in a 1-D boolean array."""
+    edges = np.diff(np.concatenate([[0], np.asarray(mask).astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True))

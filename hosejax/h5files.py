@@ -26,6 +26,11 @@ class OutputError(UserError, ValueError):
     """The output cannot be written as asked (exists without --force, folder missing, ...)."""
 
 
+def attr_text(value) -> str:
+    """An HDF5 attribute or string value as `str` (h5py returns `bytes` for fixed-length strings)."""
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
 def check_output(path: Path, force: bool, what: str) -> Path:
     path = Path(path)
     if path.suffix not in (".h5", ".hdf5", ".nc"):

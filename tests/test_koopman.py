@@ -610,6 +610,19 @@ def test_koopman_file_stores_the_modes_with_rank_columns(tmp_path, rng):
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-12 * np.abs(theirs).max())
     drawn = read(out)  # the figures' reader takes the narrower mode axis as it is
     assert drawn["mode"].shape == (trials, 3, points, 4)
+    first = read(out, 2)  # the figures of the first trials read only those trials' modes
+    assert first["ntrial"] == trials and first["mode"].shape == (2, 3, points, 4)
+    np.testing.assert_array_equal(first["mode"], drawn["mode"][:2])
+    import hosejax.plots
+
+    figs = hosejax.plots.koopman.figures(out, max_trials=2)
+    assert sorted(figs) == sorted(
+        f"k_{w}_trial{t}" for w in ("eigenvalues", "modes", "spectrum") for t in (0, 1)
+    )
+    import matplotlib.pyplot as plt
+
+    for fig in figs.values():
+        plt.close(fig)
 
 
 def test_warnings_by_trial_equal_the_warnings_of_each_trial(rng, tperturb):

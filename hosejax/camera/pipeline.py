@@ -315,6 +315,8 @@ def read_snapshots(path: Path) -> dict:
     """xyz, valid, time, dt and attributes of a snapshot file; clear errors for anything else."""
     import h5py
 
+    from hosejax import h5files
+
     path = Path(path)
     if not path.exists():
         raise CameraError(
@@ -357,10 +359,6 @@ def read_snapshots(path: Path) -> dict:
             "time": np.asarray(f["time"][...]),
             "dt": dt,
             "units": str(f.attrs.get("units", "px")),
-            "time_units": _text_attr(f.attrs.get("time_units", "s")),
+            "time_units": h5files.attr_text(f.attrs.get("time_units", "s")),
             "path": path,
         }
-
-
-def _text_attr(value) -> str:
-    return value.decode() if isinstance(value, bytes) else str(value)

@@ -34,10 +34,6 @@ def add_parser(sub) -> None:
     info.set_defaults(run=run)
 
 
-def _text(value) -> str:
-    return value.decode() if isinstance(value, bytes) else str(value)
-
-
 def _plain(value):
     """An attribute value as JSON: numbers, strings and lists of them."""
     if isinstance(value, bytes):
@@ -53,13 +49,15 @@ def _plain(value):
 
 def _variable(d, dims) -> dict:
     """A variable's dims, dtype and CF metadata (units, long_name, flags, coordinates, comment)."""
+    from hosejax.h5files import attr_text  # h5py only when a file is read
+
     record = {"dims": list(dims), "dtype": str(d.dtype)}
     for key in ("units", "long_name", "coordinates", "comment"):
         if key in d.attrs:
-            record[key] = _text(d.attrs[key])
+            record[key] = attr_text(d.attrs[key])
     if "flag_values" in d.attrs and "flag_meanings" in d.attrs:
         values = np.atleast_1d(d.attrs["flag_values"])
-        meanings = _text(d.attrs["flag_meanings"]).split()
+        meanings = attr_text(d.attrs["flag_meanings"]).split()
         record["flags"] = {m: int(v) for v, m in zip(values, meanings, strict=False)}
     return record
 
@@ -82,6 +80,8 @@ def _other_record(path: Path) -> dict | None:
     """The record of a snapshot or Koopman file (not a sweep result); None if it is neither."""
     import h5py
 
+    from hosejax.h5files import attr_text
+
     try:
         f = h5py.File(path, "r")
     except OSError:
@@ -95,7 +95,7 @@ def _other_record(path: Path) -> dict | None:
             dims = [dim[0].name.lstrip("/") if len(dim) else "?" for dim in d.dims]
             variables[name] = _variable(d, dims)
         attrs = {key: _plain(f.attrs[key]) for key in sorted(f.attrs)}
-        return {"path": str(path), "kind": _text(kind), "attrs": attrs, "variables": variables}
+        return {"path": str(path), "kind": attr_text(kind), "attrs": attrs, "variables": variables}
 
 
 def _result_record(path: Path) -> dict:

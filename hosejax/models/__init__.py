@@ -11,7 +11,7 @@ from hosejax.models.pipes.model import ArticulatedPipe, ContinuumPipe
 from hosejax.models.tube3.model import Tube3
 from hosejax.models.vi.model import Circle, Oscillator
 
-__all__ = ["MODELS", "get"]
+__all__ = ["MODELS", "get", "parameter_unit"]
 
 #: every model by name, in the order the docs and `--help` list them
 MODELS: dict[str, Model] = {
@@ -35,3 +35,10 @@ def get(name: str) -> Model:
     if name not in MODELS:
         raise UserError(f"unknown model {name!r}; the models are: {', '.join(MODELS)}")
     return MODELS[name]
+
+
+def parameter_unit(model: str, name: str) -> str:
+    """The declared unit of parameter `name` of the model called `model` ("" if either is unknown or
+    the parameter has no unit)."""
+    table = getattr(MODELS.get(model), "parameters", {}) or {}
+    return getattr(table.get(name), "unit", "") or ""

@@ -25,10 +25,9 @@ LM_COLOR = common.OKABE_ITO["vermillion"]
 
 def _unit(record: dict, name: str) -> str:
     """The declared unit of parameter `name` of the fit's model ("" if none)."""
-    from hosejax.models import MODELS
+    from hosejax.models import parameter_unit
 
-    table = getattr(MODELS.get(record.get("model", "")), "parameters", {}) or {}
-    return getattr(table.get(name), "unit", "") or ""
+    return parameter_unit(record.get("model", ""), name)
 
 
 def lm_start(record: dict) -> int | None:

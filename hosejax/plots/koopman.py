@@ -38,6 +38,7 @@ import h5py
 import numpy as np
 
 from hosejax import drawing as common
+from hosejax.h5files import attr_text
 from hosejax.koopman.results import (
     NORM_SHARE,
     PERSISTENCE_FACTOR,
@@ -82,17 +83,13 @@ def marked_modes(eig, norms, hz, mean: int, k: int = MAX_LEADING, frames=None) -
     ]
 
 
-def _text(value) -> str:
-    return value.decode() if isinstance(value, bytes) else str(value)
-
-
 def _source(path: Path, f) -> Path | None:
     """The snapshot file a koopman.h5 was computed from (its `source` attribute, as given on the command
     line or beside the koopman file), or None when it is not there."""
     src = f.attrs.get("source")
     if src is None:
         return None
-    src = Path(_text(src))
+    src = Path(attr_text(src))
     for candidate in (src, Path(path).parent / src.name):
         try:
             with h5py.File(candidate, "r") as g:
@@ -127,14 +124,14 @@ def time_unit(path: Path) -> str:
     attribute or the unit of its `time` coordinate; else "s" (files written before the attribute)."""
     with h5py.File(path, "r") as f:
         if "time_units" in f.attrs:
-            return _unit(_text(f.attrs["time_units"]))
+            return _unit(attr_text(f.attrs["time_units"]))
         src = _source(path, f)
     if src is None:
         return "s"
     with h5py.File(src, "r") as g:
         if "time_units" in g.attrs:
-            return _unit(_text(g.attrs["time_units"]))
-        declared = _text(g["time"].attrs.get("units", "s")) if "time" in g else "s"
+            return _unit(attr_text(g.attrs["time_units"]))
+        declared = attr_text(g["time"].attrs.get("units", "s")) if "time" in g else "s"
     return _unit(declared)
 
 
@@ -142,20 +139,23 @@ def _unit(u: str) -> str:
     return "1" if u.strip() in DIMENSIONLESS else u.strip()
 
 
-def read(path: Path) -> dict:
-    """The arrays the figures draw, one row per trial, and the record's length and time unit."""
+def read(path: Path, trials: int | None = None) -> dict:
+    """The arrays the figures draw, one row per trial (the first `trials`, or all), the number of
+    trials in the file, and the record's length and time unit."""
     path = Path(path)
+    rows = slice(None, trials)
     with h5py.File(path, "r") as f:
-        eig = f["eig_re"][...] + 1j * f["eig_im"][...]
+        eig = f["eig_re"][rows] + 1j * f["eig_im"][rows]
         # each mode's contribution at k = 0, Re(b_j v_j): the modes are unit vectors, b their amplitudes
-        amp = f["amplitude_re"][...] + 1j * f["amplitude_im"][...]
+        amp = f["amplitude_re"][rows] + 1j * f["amplitude_im"][rows]
         d = dict(
+            ntrial=int(f["eig_re"].shape[0]),
             eig=eig,
-            norms=f["mode_norm"][...],
-            hz=f["frequency"][...],
-            mode=np.real((f["mode_re"][...] + 1j * f["mode_im"][...]) * amp[:, None, None, :]),
-            mean_shape=f["mean_shape"][...],  # (trial, coord, point)
-            mean=f["mean_mode"][...],
+            norms=f["mode_norm"][rows],
+            hz=f["frequency"][rows],
+            mode=np.real((f["mode_re"][rows] + 1j * f["mode_im"][rows]) * amp[:, None, None, :]),
+            mean_shape=f["mean_shape"][rows],  # (trial, coord, point)
+            mean=f["mean_mode"][rows],
             dt=float(f.attrs["dt"]),
             units=str(f.attrs.get("units", "px")),
             method=str(f.attrs.get("method", "")),
@@ -171,8 +171,8 @@ def figures(path: Path, max_trials: int = 16) -> dict:
     import matplotlib.pyplot as plt
 
     path = Path(path)
-    d = read(path)
-    ntrial = d["eig"].shape[0]
+    d = read(path, max_trials)  # the modes of the trials drawn only (a batch's file can be GBs)
+    ntrial = d["ntrial"]
     frames, tu = d["frames"], d["time_unit"]
     out: dict = {}
     try:

@@ -101,12 +101,6 @@ def fold_lines(result):
     return axis, folds, fx
 
 
-def _runs(ok: np.ndarray) -> list[tuple[int, int]]:
-    """The runs [start, stop] (inclusive) of True in a 1-D boolean array."""
-    edges = np.diff(np.concatenate([[0], ok.astype(int), [0]]))
-    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True))
-
-
 def close_at_folds(values, Z, folds, fx):
     """A branch's mesh along the fold axis, closed at the folds.
 
@@ -129,7 +123,7 @@ def close_at_folds(values, Z, folds, fx):
         return U, Z, 0
     closed = 0
     for j in range(m):
-        runs = _runs(np.isfinite(Z[:, j]))
+        runs = common.true_runs(np.isfinite(Z[:, j]))
         if len(runs) != 1:
             continue
         i0, i1 = runs[0]

@@ -27,10 +27,7 @@ def _runs(n: int) -> str:
 
 def _unit_note(result, name: str) -> str:
     """ " (dimensionless)" for a variable declared in units of 1, else " [unit]"."""
-    unit = ""
-    if name in result.file:
-        unit = result.file[name].attrs.get("units", "")
-        unit = unit.decode() if isinstance(unit, bytes) else str(unit)
+    unit = common.unit_of(result, name) if name in result.file else ""
     if unit in ("", "1"):
         return " (dimensionless)"
     return f" [{common.unit_text(unit)}]"

@@ -85,10 +85,9 @@ class Result:
 
     def parameter_unit(self, name: str) -> str:
         """The declared unit of parameter `name` of the result's model ("" if none)."""
-        from hosejax.models import MODELS
+        from hosejax.models import parameter_unit
 
-        table = getattr(MODELS.get(str(self.attrs.get("model", ""))), "parameters", {}) or {}
-        return getattr(table.get(name), "unit", "") or ""
+        return parameter_unit(str(self.attrs.get("model", "")), name)
 
 
 def open_result(path: str | Path) -> Result:

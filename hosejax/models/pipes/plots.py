@@ -266,15 +266,14 @@ def limit_cycles(result, spec=None):
     return common.finish(fig)
 
 
-def _runs(mask: np.ndarray, xe: np.ndarray, ye: np.ndarray) -> list:
+def _cell_runs(mask: np.ndarray, xe: np.ndarray, ye: np.ndarray) -> list:
     """The cells where `mask` (first axis x, second y) is true, as rectangles (4 corners), one per run
     of consecutive cells along x in each column: O(number of runs) artists' vertices, not O(cells)."""
-    out = []
-    for j in range(mask.shape[1]):
-        step = np.diff(np.concatenate([[0], mask[:, j].astype(np.int8), [0]]))
-        for a, b in zip(np.flatnonzero(step == 1), np.flatnonzero(step == -1), strict=True):
-            out.append([(xe[a], ye[j]), (xe[b], ye[j]), (xe[b], ye[j + 1]), (xe[a], ye[j + 1])])
-    return out
+    return [
+        [(xe[a], ye[j]), (xe[b + 1], ye[j]), (xe[b + 1], ye[j + 1]), (xe[a], ye[j + 1])]
+        for j in range(mask.shape[1])
+        for a, b in common.true_runs(mask[:, j])
+    ]
 
 
 def _edges(v: np.ndarray) -> np.ndarray:
@@ -305,7 +304,7 @@ def stability_map(result, ax=None, spec=None):
     if none.any():  # one hatched collection: a rectangle per run of cells along the first axis
         ax.add_collection(
             PolyCollection(
-                _runs(none, xe, ye),
+                _cell_runs(none, xe, ye),
                 facecolor="white",
                 edgecolor="0.55",
                 hatch="///",

@@ -98,10 +98,7 @@ def _window(result) -> int:
 
 def _unit(result, name: str) -> str:
     """The unit of variable `name`: the one the result declares, or the thesis's SI reading."""
-    unit = ""
-    if name in result.file:
-        unit = result.file[name].attrs.get("units", "")
-        unit = unit.decode() if isinstance(unit, bytes) else str(unit)
+    unit = common.unit_of(result, name) if name in result.file else ""
     return unit if unit not in ("", "1") else SI_UNITS.get(name, "")
 
 

@@ -417,37 +417,24 @@ def spectrum(hz, norms, lead, mean, dt, units, ax=None, *, time_unit="s", eig=No
             lw=1,
             label=f"{NORM_SHARE:.0%} of the largest mode (threshold)",
         )
-    if seconds:
-        nyquist = 0.5 / dt
-        ax.axvline(
-            nyquist,
-            color=common.OKABE_ITO["orange"],
-            ls=":",
-            label=rf"Nyquist $1/(2\Delta t)$ = {nyquist:.4g} Hz",
-        )
-        ax.set_xlabel(r"frequency $f = |\arg\lambda|\,/\,(2\pi\Delta t)$ [Hz]")
-        top = ax.secondary_xaxis(
-            "top", functions=(lambda f: 2 * np.pi * f, lambda w: w / (2 * np.pi))
-        )
-        top.set_xlabel(r"$\omega = 2\pi f = |\arg\lambda|\,/\,\Delta t$ [rad/s] (5.26)")
-    else:
-        nyquist = np.pi / dt
-        step = r"\Delta\tau" if time_unit == "1" else r"\Delta t"
-        per = r"per unit $\tau$" if time_unit == "1" else f"rad/{common.unit_text(time_unit)}"
-        ax.axvline(
-            nyquist,
-            color=common.OKABE_ITO["orange"],
-            ls=":",
-            label=rf"Nyquist $\pi/{step}$ = {nyquist:.4g} {per}",
-        )
-        ax.set_xlabel(rf"$\omega = |\arg\lambda|\,/\,{step}$ ({per}) (5.26)")
-        top = ax.secondary_xaxis(
-            "top", functions=(lambda w: w / (2 * np.pi), lambda f: 2 * np.pi * f)
-        )
-        cycles = (
-            r"cycles per unit $\tau$" if time_unit == "1" else f"1/{common.unit_text(time_unit)}"
-        )
-        top.set_xlabel(rf"$f = \omega/2\pi$ ({cycles})")
+    if seconds:  # f in Hz below, omega in rad/s above
+        nyquist, to_top = 0.5 / dt, 2 * np.pi
+        nyquist_label = rf"Nyquist $1/(2\Delta t)$ = {nyquist:.4g} Hz"
+        xlabel = r"frequency $f = |\arg\lambda|\,/\,(2\pi\Delta t)$ [Hz]"
+        top_label = r"$\omega = 2\pi f = |\arg\lambda|\,/\,\Delta t$ [rad/s] (5.26)"
+    else:  # another unit or a dimensionless time: omega below, f above, never Hz
+        nyquist, to_top = np.pi / dt, 1 / (2 * np.pi)
+        tau = time_unit == "1"
+        step = r"\Delta\tau" if tau else r"\Delta t"
+        per = r"per unit $\tau$" if tau else f"rad/{common.unit_text(time_unit)}"
+        cycles = r"cycles per unit $\tau$" if tau else f"1/{common.unit_text(time_unit)}"
+        nyquist_label = rf"Nyquist $\pi/{step}$ = {nyquist:.4g} {per}"
+        xlabel = rf"$\omega = |\arg\lambda|\,/\,{step}$ ({per}) (5.26)"
+        top_label = rf"$f = \omega/2\pi$ ({cycles})"
+    ax.axvline(nyquist, color=common.OKABE_ITO["orange"], ls=":", label=nyquist_label)
+    ax.set_xlabel(xlabel)
+    top = ax.secondary_xaxis("top", functions=(lambda v: v * to_top, lambda w: w / to_top))
+    top.set_xlabel(top_label)
     ax.set_ylabel(common.with_unit(r"mode norm $|b_j|$", units))
     ax.set_yscale("log")
     ax.grid(alpha=0.3)
